@@ -1,0 +1,3 @@
+from glareguard.cli.app import main
+
+main()

@@ -1,0 +1,67 @@
+"""Pinhole camera intrinsics and rigid-pose checks shared by the simulator, fusion and training.
+
+Frames follow design.md: the camera optical frame is x right, y down, z forward; a pose is the 4x4
+``T_world_camera`` that maps camera-frame points into the world frame (z up, floor at z = 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import BaseModel, ConfigDict, Field
+
+from glareguard.errors import InputError
+
+
+class Intrinsics(BaseModel):
+    """Pinhole intrinsics plus the depth PNG scale (units per metre: RealSense 1000, TUM 5000)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+    fx: float = Field(gt=0)
+    fy: float = Field(gt=0)
+    cx: float
+    cy: float
+    depth_scale: float = Field(default=1000.0, gt=0)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Image shape as numpy sees it: (rows, cols)."""
+        return (self.height, self.width)
+
+    def matrix(self) -> npt.NDArray[np.float64]:
+        """The 3x3 camera matrix K."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def scaled(self, width: int, height: int) -> Intrinsics:
+        """Intrinsics of the same camera resampled to ``width`` x ``height`` (pixel-centre convention)."""
+        sx, sy = width / self.width, height / self.height
+        return Intrinsics(
+            width=width,
+            height=height,
+            fx=self.fx * sx,
+            fy=self.fy * sy,
+            cx=(self.cx + 0.5) * sx - 0.5,
+            cy=(self.cy + 0.5) * sy - 0.5,
+            depth_scale=self.depth_scale,
+        )
+
+
+# D435 depth stream at 848x480 (87 deg x 58 deg field of view), as the paper's Table II runs it.
+D435_848x480 = Intrinsics(width=848, height=480, fx=426.0, fy=426.0, cx=424.0, cy=240.0, depth_scale=1000.0)
+
+
+def check_pose(pose: npt.NDArray[np.floating], name: str = "T_world_camera", tol: float = 1e-4) -> None:
+    """Raise ``InputError`` unless ``pose`` is a finite 4x4 rigid transform (orthonormal, det +1)."""
+    arr = np.asarray(pose)
+    if arr.shape != (4, 4):
+        raise InputError(f"{name} must have shape (4, 4), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} contains NaN or inf")
+    rot = arr[:3, :3].astype(np.float64)
+    if not np.allclose(rot @ rot.T, np.eye(3), atol=tol) or abs(float(np.linalg.det(rot)) - 1.0) > tol:
+        raise InputError(f"{name} is not rigid: its rotation block is not orthonormal with determinant +1")
+    if not np.allclose(arr[3], [0.0, 0.0, 0.0, 1.0], atol=tol):
+        raise InputError(f"{name} last row must be [0, 0, 0, 1], got {arr[3].tolist()}")

@@ -1,0 +1,1 @@
+"""The ``glareguard`` console script."""

@@ -1,0 +1,80 @@
+"""Export a trained DRM-Net to ONNX (concat-free, batch norm folded) and check parity with PyTorch."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+from glareguard.errors import ModelError
+from glareguard.training.arch import INPUT_HEIGHT, INPUT_WIDTH
+from glareguard.training.model import DRMNet, fold_for_inference
+
+INPUT_NAME = "input"
+OUTPUT_NAME = "reliability"
+OPSET = 17
+
+
+def export_onnx(
+    model: DRMNet,
+    path: Path,
+    height: int = INPUT_HEIGHT,
+    width: int = INPUT_WIDTH,
+    opset: int = OPSET,
+) -> None:
+    """Write ``model`` (eval semantics) as an ONNX graph with input (1, C, H, W) and output (1, 1, H, W).
+
+    The batch dimension is fixed at 1, which lets ONNX Runtime plan static shapes.
+    """
+    import onnx
+
+    folded = fold_for_inference(model).cpu()
+    dummy = torch.zeros(1, model.in_channels, height, width)
+    buf = io.BytesIO()
+    with torch.no_grad():
+        torch.onnx.export(
+            folded,
+            (dummy,),
+            buf,
+            input_names=[INPUT_NAME],
+            output_names=[OUTPUT_NAME],
+            opset_version=opset,
+            dynamo=False,
+            do_constant_folding=True,
+        )
+    proto = onnx.load_from_string(buf.getvalue())
+    onnx.checker.check_model(proto)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.write_bytes(proto.SerializeToString())
+    except OSError as exc:
+        raise ModelError(f"cannot write ONNX model {path}: {exc.strerror or exc}") from exc
+
+
+def torch_reference(model: DRMNet, batch: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    """Eval-mode PyTorch output of the unfolded model for a (1, C, H, W) float32 batch."""
+    was = model.training
+    model.eval()
+    with torch.no_grad():
+        out = model(torch.from_numpy(batch)).numpy().astype(np.float32)
+    model.train(was)
+    return out
+
+
+def parity_max_abs_diff(model: DRMNet, onnx_path: Path, seed: int = 0, samples: int = 2) -> float:
+    """Largest |ONNX Runtime - PyTorch| over ``samples`` random inputs (the export test asks < 1e-4)."""
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    shape = sess.get_inputs()[0].shape
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(samples):
+        x = rng.random((1, model.in_channels, int(shape[2]), int(shape[3])), dtype=np.float32)
+        ref = torch_reference(model, x)
+        got = sess.run([OUTPUT_NAME], {INPUT_NAME: x})[0]
+        worst = max(worst, float(np.max(np.abs(got - ref))))
+    return worst

@@ -1,0 +1,200 @@
+"""The Zenoh implementation of the transport.
+
+Measured on this machine (design.md section 5): Zenoh's default congestion control DROP loses most
+back-to-back large puts, so publishers use BLOCK; subscribers hand samples to a newest-wins
+``RingBuffer`` so a slow consumer bounds the stall instead of queueing stale frames. Zenoh's Python
+callbacks run on non-daemon threads: everything here is closed by ``ZenohTransport.close()``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from typing import Any
+
+import zenoh
+
+from glareguard.bus.ring import RingBuffer, Sample
+from glareguard.bus.settings import BusSettings
+from glareguard.bus.transport import Closeable, Handle, QueryHandler
+from glareguard.errors import TransportError
+
+
+def build_config(settings: BusSettings) -> zenoh.Config:
+    """A zenoh Config from the optional config file plus the explicit fields and overrides."""
+    try:
+        config = zenoh.Config.from_file(str(settings.config_file)) if settings.config_file else zenoh.Config()
+        config.insert_json5("mode", json.dumps(settings.mode))
+        config.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
+        if settings.listen:
+            config.insert_json5("listen/endpoints", json.dumps(settings.listen))
+        if settings.connect:
+            config.insert_json5("connect/endpoints", json.dumps(settings.connect))
+        for key, value in settings.overrides.items():
+            config.insert_json5(key, json.dumps(value))
+    except (zenoh.ZError, ValueError, OSError) as exc:
+        raise TransportError(f"invalid zenoh configuration: {exc}") from exc
+    return config
+
+
+def _quietly(obj: Any, method: str) -> None:
+    """Call ``obj.<method>()``, ignoring the error zenoh raises when the session is already closed."""
+    with contextlib.suppress(zenoh.ZError):
+        getattr(obj, method)()
+
+
+class _Wrapped(Handle):
+    def __init__(self, inner: Any) -> None:
+        self._inner = inner
+
+    def _close(self) -> None:
+        _quietly(self._inner, "undeclare")
+
+
+class ZenohPublisher(Handle):
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self.key = key
+        self._pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def put(self, payload: bytes) -> None:
+        try:
+            self._pub.put(payload)
+        except zenoh.ZError as exc:
+            raise TransportError(f"publish on {self.key} failed: {exc}") from exc
+
+    def _close(self) -> None:
+        _quietly(self._pub, "undeclare")
+
+
+class ZenohSubscription(Handle):
+    def __init__(self, session: zenoh.Session, key_expr: str, capacity: int) -> None:
+        self.key_expr = key_expr
+        self.ring = RingBuffer(capacity)
+        ring = self.ring
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            ring.push(Sample(key=str(sample.key_expr), payload=sample.payload.to_bytes()))
+
+        self._sub = session.declare_subscriber(key_expr, on_sample)
+
+    @property
+    def received(self) -> int:
+        return self.ring.received
+
+    @property
+    def overwritten(self) -> int:
+        return self.ring.overwritten
+
+    def recv(self, timeout_s: float | None = None) -> Sample | None:
+        return self.ring.recv(timeout_s)
+
+    def try_recv(self) -> Sample | None:
+        return self.ring.try_recv()
+
+    def drain(self) -> list[Sample]:
+        return self.ring.drain()
+
+    def _close(self) -> None:
+        self.ring.close()
+        _quietly(self._sub, "undeclare")
+
+
+class ZenohLiveliness(Handle):
+    def __init__(self, session: zenoh.Session, key_expr: str) -> None:
+        import threading
+
+        self.key_expr = key_expr
+        self._alive: set[str] = set()
+        self._lock = threading.Lock()
+
+        def on_change(sample: zenoh.Sample) -> None:
+            key = str(sample.key_expr)
+            with self._lock:
+                if sample.kind == zenoh.SampleKind.PUT:
+                    self._alive.add(key)
+                else:
+                    self._alive.discard(key)
+
+        self._sub = session.liveliness().declare_subscriber(key_expr, on_change, history=True)
+
+    def alive(self) -> set[str]:
+        with self._lock:
+            return set(self._alive)
+
+    def _close(self) -> None:
+        _quietly(self._sub, "undeclare")
+
+
+class ZenohTransport(Handle):
+    """A Zenoh session; ``with ZenohTransport(settings) as bus:`` opens it and closes everything after."""
+
+    def __init__(self, settings: BusSettings | None = None) -> None:
+        self.settings = settings or BusSettings()
+        config = build_config(self.settings)
+        try:
+            self.session = zenoh.open(config)
+        except zenoh.ZError as exc:
+            raise TransportError(
+                f"cannot open zenoh session (mode {self.settings.mode}, listen {self.settings.listen}, "
+                f"connect {self.settings.connect}): {exc}"
+            ) from exc
+        self._handles: list[Handle] = []
+
+    def _track(self, make: Any, what: str) -> Any:
+        if self._closed:
+            raise TransportError("transport is closed")
+        try:
+            handle = make()
+        except zenoh.ZError as exc:
+            raise TransportError(f"cannot declare {what}: {exc}") from exc
+        self._handles.append(handle)
+        return handle
+
+    def publisher(self, key: str) -> ZenohPublisher:
+        return self._track(lambda: ZenohPublisher(self.session, key), f"publisher {key}")  # type: ignore[no-any-return]
+
+    def subscribe(self, key_expr: str, capacity: int = 1) -> ZenohSubscription:
+        return self._track(  # type: ignore[no-any-return]
+            lambda: ZenohSubscription(self.session, key_expr, capacity), f"subscriber {key_expr}"
+        )
+
+    def queryable(self, key_expr: str, handler: QueryHandler) -> Closeable:
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                for key, payload in handler(str(query.key_expr)):
+                    query.reply(key, payload)
+            except zenoh.ZError:
+                pass  # the querier went away
+
+        return self._track(  # type: ignore[no-any-return]
+            lambda: _Wrapped(self.session.declare_queryable(key_expr, on_query, complete=False)),
+            f"queryable {key_expr}",
+        )
+
+    def query(self, selector: str, timeout_s: float = 1.0) -> list[Sample]:
+        try:
+            replies = self.session.get(selector, timeout=timeout_s)
+            out = []
+            for reply in replies:
+                sample = reply.ok
+                if sample is not None:
+                    out.append(Sample(key=str(sample.key_expr), payload=sample.payload.to_bytes()))
+            return out
+        except zenoh.ZError as exc:
+            raise TransportError(f"query {selector} failed: {exc}") from exc
+
+    def liveliness_token(self, key: str) -> Closeable:
+        return self._track(  # type: ignore[no-any-return]
+            lambda: _Wrapped(self.session.liveliness().declare_token(key)), f"liveliness token {key}"
+        )
+
+    def liveliness(self, key_expr: str) -> ZenohLiveliness:
+        return self._track(  # type: ignore[no-any-return]
+            lambda: ZenohLiveliness(self.session, key_expr), f"liveliness watch {key_expr}"
+        )
+
+    def _close(self) -> None:
+        for handle in reversed(self._handles):
+            handle.close()
+        self._handles.clear()
+        _quietly(self.session, "close")

@@ -1,0 +1,41 @@
+"""The Zenoh transport on loopback: router + peers, no multicast, explicit endpoints."""
+
+from __future__ import annotations
+
+import pytest
+
+from glareguard.bus import BusSettings
+from glareguard.bus.zenoh_transport import ZenohTransport
+from glareguard.errors import TransportError
+from tests.integration.conftest import wait_for
+
+
+def test_pub_sub_query_liveliness_over_a_router(router_endpoint: str) -> None:
+    router = BusSettings(mode="router", listen=[router_endpoint], connect=[])
+    peer = BusSettings(mode="peer", connect=[router_endpoint])
+    with ZenohTransport(router), ZenohTransport(peer) as a, ZenohTransport(peer) as b:
+        watch = b.liveliness("t/alive/*")
+        sub = b.subscribe("t/data", capacity=300)
+        pub = a.publisher("t/data")
+        token = a.liveliness_token("t/alive/a")
+        wait_for(lambda: watch.alive() == {"t/alive/a"}, 5.0, "liveliness token")
+        payload = bytes(range(256)) * 224  # 57 KB, the size design.md measured DROP losing
+        # the subscription is declared before the first put, but routing may need a moment: probe first
+        wait_for(lambda: (pub.put(b"probe"), sub.recv(timeout_s=0.05))[1], 5.0, "first sample")
+        sub.drain()
+        for _ in range(200):
+            pub.put(payload)
+        got = [sub.recv(timeout_s=5.0) for _ in range(200)]
+        assert all(g is not None and g.payload == payload for g in got), "BLOCK publisher must not drop"
+        a.queryable("t/latest", lambda sel: [("t/latest", b"newest")])
+        replies = wait_for(lambda: b.query("t/latest", timeout_s=1.0), 5.0, "queryable reply")
+        assert [r.payload for r in replies] == [b"newest"]
+        token.close()
+        wait_for(lambda: watch.alive() == set(), 5.0, "token withdrawal")
+
+
+def test_unreachable_router_and_bad_config_raise_transport_error(router_endpoint: str) -> None:
+    with pytest.raises(TransportError):
+        ZenohTransport(BusSettings(mode="client", connect=[router_endpoint]))
+    with pytest.raises(TransportError):
+        ZenohTransport(BusSettings(mode="peer", listen=["bogus/endpoint"], connect=[]))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from glareguard.bus import BusSettings
+from glareguard.bus import BusSettings, Sample
 from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.errors import TransportError
 from tests.integration.conftest import wait_for
@@ -20,8 +20,13 @@ def test_pub_sub_query_liveliness_over_a_router(router_endpoint: str) -> None:
         token = a.liveliness_token("t/alive/a")
         wait_for(lambda: watch.alive() == {"t/alive/a"}, 5.0, "liveliness token")
         payload = bytes(range(256)) * 224  # 57 KB, the size design.md measured DROP losing
+
         # the subscription is declared before the first put, but routing may need a moment: probe first
-        wait_for(lambda: (pub.put(b"probe"), sub.recv(timeout_s=0.05))[1], 5.0, "first sample")
+        def probe() -> Sample | None:
+            pub.put(b"probe")
+            return sub.recv(timeout_s=0.05)
+
+        wait_for(probe, 5.0, "first sample")
         sub.drain()
         for _ in range(200):
             pub.put(payload)

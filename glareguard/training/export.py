@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
@@ -33,23 +32,23 @@ def export_onnx(
 
     folded = fold_for_inference(model).cpu()
     dummy = torch.zeros(1, model.in_channels, height, width)
-    buf = io.BytesIO()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
     with torch.no_grad():
         torch.onnx.export(
             folded,
             (dummy,),
-            buf,
+            str(tmp),
             input_names=[INPUT_NAME],
             output_names=[OUTPUT_NAME],
             opset_version=opset,
             dynamo=False,
             do_constant_folding=True,
         )
-    proto = onnx.load_from_string(buf.getvalue())
-    onnx.checker.check_model(proto)
-    path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        path.write_bytes(proto.SerializeToString())
+        proto = onnx.load(str(tmp))
+        onnx.checker.check_model(proto)
+        tmp.replace(path)
     except OSError as exc:
         raise ModelError(f"cannot write ONNX model {path}: {exc.strerror or exc}") from exc
 
@@ -59,7 +58,7 @@ def torch_reference(model: DRMNet, batch: npt.NDArray[np.float32]) -> npt.NDArra
     was = model.training
     model.eval()
     with torch.no_grad():
-        out = model(torch.from_numpy(batch)).numpy().astype(np.float32)
+        out = np.asarray(model(torch.from_numpy(batch)).numpy(), dtype=np.float32)
     model.train(was)
     return out
 

@@ -156,7 +156,9 @@ def _conv(weight: torch.Tensor, bias: torch.Tensor | None, stride: int = 1, grou
 class _FoldedDWPW(nn.Module):
     def __init__(self, block: DWPW, stride: int) -> None:
         super().__init__()
-        c = block.dw[0].in_channels
+        dw = block.dw[0]
+        assert isinstance(dw, nn.Conv2d)
+        c = dw.in_channels
         w, b = _fold(block.dw)
         self.dw = _conv(w, b, stride, groups=c)
         w, b = _fold(block.pw)

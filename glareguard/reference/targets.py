@@ -58,5 +58,5 @@ def binary_target(depth_m: F32, reference_m: F32, sigma: SigmaModel | None = Non
     _check_pair(depth_m, reference_m)
     sig = (sigma or SigmaModel())(reference_m)
     both = (depth_m > 0) & (reference_m > 0)
-    ok = both & (np.abs(depth_m - reference_m) <= k * sig)
+    ok: npt.NDArray[np.bool_] = both & (np.abs(depth_m - reference_m) <= k * sig)
     return ok.astype(np.float32)

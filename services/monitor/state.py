@@ -1,0 +1,289 @@
+"""What the monitor knows about the pipeline; pure (no Zenoh, no FastAPI), fed by the node.
+
+Health rules: a service is healthy when its liveliness token is alive, its last heartbeat is fresh
+(younger than ``max(heartbeat_stale_s, 3 x its period)``) and its state is ``ok``; the pipeline is
+``ok`` when every expected service is healthy and a costmap arrived within ``costmap_stale_s``,
+otherwise ``degraded`` (the HTTP layer answers 503).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from schemas.messages import Costmap, Heartbeat, ReliabilityMap, SlowdownTrigger
+from services.monitor.latency import LatencyWindow
+from services.monitor.settings import MonitorSettings
+
+END_TO_END = "end_to_end"
+
+
+@dataclass(frozen=True)
+class _Seen:
+    heartbeat: Heartbeat
+    received_mono: float
+
+
+class MonitorState:
+    """Thread-safe store of heartbeats, liveliness, latency, slow-down state and the latest maps."""
+
+    def __init__(self, settings: MonitorSettings) -> None:
+        self.settings = settings
+        self.latency = LatencyWindow(settings.latency_window_s, settings.latency_max_samples)
+        self._lock = threading.Lock()
+        self._heartbeats: dict[str, _Seen] = {}
+        self._alive: set[str] = set()
+        self._costmap: Costmap | None = None
+        self._costmap_mono: float | None = None
+        self._reliability: npt.NDArray[np.float32] | None = None
+        self._reliability_meta: dict[str, Any] = {}
+        self._slowdown: SlowdownTrigger | None = None
+        self._transitions: deque[dict[str, Any]] = deque(maxlen=settings.transitions_kept)
+        self.started_mono = time.monotonic()
+        self.counters: dict[str, int] = {
+            "costmaps_received": 0,
+            "reliability_received": 0,
+            "heartbeats_received": 0,
+            "slowdown_received": 0,
+            "bad_messages": 0,
+        }
+
+    # ---- ingestion -------------------------------------------------------------------------------
+    def count(self, name: str, n: int = 1) -> None:
+        with self._lock:
+            self.counters[name] = self.counters.get(name, 0) + n
+
+    def set_alive(self, services: set[str]) -> None:
+        with self._lock:
+            self._alive = set(services)
+
+    def on_heartbeat(self, hb: Heartbeat, now: float | None = None) -> None:
+        with self._lock:
+            self._heartbeats[hb.service] = _Seen(hb, time.monotonic() if now is None else now)
+            self.counters["heartbeats_received"] += 1
+
+    def on_costmap(self, cm: Costmap, received_ns: int, now: float | None = None) -> None:
+        """Record a costmap and its latency: capture stamp -> arrival here, plus each stage's timing."""
+        t = time.monotonic() if now is None else now
+        e2e_ms = max(0.0, (received_ns - cm.header.stamp_ns) / 1e6)
+        self.latency.add(END_TO_END, e2e_ms, t)
+        for stage, ms in cm.header.timings_ms.items():
+            self.latency.add(stage, ms, t)
+        with self._lock:
+            self._costmap, self._costmap_mono = cm, t
+            self.counters["costmaps_received"] += 1
+
+    def on_reliability(self, rm: ReliabilityMap, stride: int = 4) -> None:
+        preview = rm.to_float()[::stride, ::stride]
+        with self._lock:
+            self._reliability = preview
+            self._reliability_meta = {
+                "seq": rm.header.seq,
+                "model_id": rm.model_id,
+                "tau_r": rm.tau_r,
+                "skipped_frames": rm.skipped_frames,
+                "low_ratio": float(np.mean(preview < rm.tau_r)) if preview.size else 0.0,
+            }
+
+    def on_slowdown(self, trig: SlowdownTrigger) -> None:
+        with self._lock:
+            prev = self._slowdown
+            self.counters["slowdown_received"] += 1
+            if prev is None or prev.active != trig.active or prev.reason != trig.reason:
+                self._transitions.append(
+                    {
+                        "stamp_ns": trig.header.stamp_ns,
+                        "seq": trig.header.seq,
+                        "active": trig.active,
+                        "reason": trig.reason,
+                        "ratio": trig.ratio,
+                    }
+                )
+            self._slowdown = trig
+
+    # ---- views -----------------------------------------------------------------------------------
+    def health(self, now: float | None = None) -> dict[str, Any]:
+        t = time.monotonic() if now is None else now
+        s = self.settings
+        with self._lock:
+            services: dict[str, Any] = {}
+            healthy_all = True
+            for name in s.expected_services:
+                seen = self._heartbeats.get(name)
+                alive = name in self._alive
+                problems: list[str] = []
+                if not alive:
+                    problems.append("no liveliness token")
+                entry: dict[str, Any] = {"alive": alive}
+                if seen is None:
+                    problems.append("no heartbeat yet")
+                    entry.update(heartbeat_age_s=None, state=None, mode=None)
+                else:
+                    age = t - seen.received_mono
+                    limit = max(s.heartbeat_stale_s, 3.0 * seen.heartbeat.period_s)
+                    entry.update(
+                        heartbeat_age_s=round(age, 3),
+                        state=seen.heartbeat.state,
+                        mode=seen.heartbeat.mode,
+                        detail=seen.heartbeat.detail,
+                        counters=dict(seen.heartbeat.counters),
+                    )
+                    if age > limit:
+                        problems.append(f"heartbeat stale ({age:.1f} s > {limit:.1f} s)")
+                    if seen.heartbeat.state != "ok":
+                        problems.append(f"state {seen.heartbeat.state}: {seen.heartbeat.detail}".rstrip(": "))
+                entry["healthy"] = not problems
+                entry["problems"] = problems
+                healthy_all &= not problems
+                services[name] = entry
+            costmap_age = None if self._costmap_mono is None else round(t - self._costmap_mono, 3)
+            pipeline_problems = []
+            if costmap_age is None:
+                pipeline_problems.append("no costmap received yet")
+            elif costmap_age > s.costmap_stale_s:
+                pipeline_problems.append(f"last costmap {costmap_age:.1f} s ago")
+            fallback = bool(self._costmap is not None and self._costmap.fallback)
+            if fallback:
+                pipeline_problems.append("fusion is in fallback (reliability maps missing or stale)")
+        ok = healthy_all and not pipeline_problems
+        return {
+            "status": "ok" if ok else "degraded",
+            "robot_id": s.robot_id,
+            "services": services,
+            "costmap_age_s": costmap_age,
+            "fallback": fallback,
+            "problems": pipeline_problems,
+        }
+
+    def slowdown(self) -> dict[str, Any]:
+        with self._lock:
+            trig = self._slowdown
+            transitions = list(self._transitions)
+        if trig is None:
+            return {"known": False, "active": None, "transitions": transitions}
+        return {
+            "known": True,
+            "active": trig.active,
+            "reason": trig.reason,
+            "ratio": trig.ratio,
+            "on_threshold": trig.on_threshold,
+            "off_threshold": trig.off_threshold,
+            "seq": trig.header.seq,
+            "transitions": transitions,
+        }
+
+    def costmap(self) -> Costmap | None:
+        with self._lock:
+            return self._costmap
+
+    def costmap_meta(self) -> dict[str, Any] | None:
+        cm = self.costmap()
+        if cm is None:
+            return None
+        rows, cols = cm.shape
+        costs = cm.costs
+        return {
+            "seq": cm.header.seq,
+            "stamp_ns": cm.header.stamp_ns,
+            "frame_id": cm.frame_id,
+            "resolution_m": cm.resolution_m,
+            "origin_xy_m": list(cm.origin_xy_m),
+            "rows": rows,
+            "cols": cols,
+            "method": cm.method,
+            "fallback": cm.fallback,
+            "degraded": cm.degraded,
+            "low_reliability_ratio": cm.low_reliability_ratio,
+            "cells": {
+                "unknown": int(np.count_nonzero(costs == 255)),
+                "lethal": int(np.count_nonzero(costs == 254)),
+                "inscribed": int(np.count_nonzero(costs == 253)),
+                "free": int(np.count_nonzero(costs == 0)),
+            },
+        }
+
+    def reliability_preview(self) -> tuple[npt.NDArray[np.float32] | None, dict[str, Any]]:
+        with self._lock:
+            return self._reliability, dict(self._reliability_meta)
+
+    def prometheus(self, now: float | None = None) -> str:
+        """Prometheus text exposition (version 0.0.4) of health, latency and counters."""
+        health = self.health(now)
+        lines: list[str] = []
+
+        def metric(name: str, kind: str, help_: str, samples: list[tuple[dict[str, str], float]]) -> None:
+            lines.append(f"# HELP {name} {help_}")
+            lines.append(f"# TYPE {name} {kind}")
+            for labels, value in samples:
+                lab = ",".join(f'{k}="{v}"' for k, v in labels.items())
+                lines.append(f"{name}{{{lab}}} {value:g}" if lab else f"{name} {value:g}")
+
+        metric(
+            "glareguard_pipeline_healthy",
+            "gauge",
+            "1 when /health is ok",
+            [({}, float(health["status"] == "ok"))],
+        )
+        metric(
+            "glareguard_service_healthy",
+            "gauge",
+            "1 when the service is alive, fresh and ok",
+            [({"service": n}, float(e["healthy"])) for n, e in health["services"].items()],
+        )
+        metric(
+            "glareguard_heartbeat_age_seconds",
+            "gauge",
+            "seconds since the service's last heartbeat",
+            [
+                ({"service": n}, float(e["heartbeat_age_s"]))
+                for n, e in health["services"].items()
+                if e["heartbeat_age_s"] is not None
+            ],
+        )
+        lat = self.latency.summary(now)
+        metric(
+            "glareguard_latency_ms",
+            "gauge",
+            "latency percentiles per stage over the sliding window",
+            [({"stage": st, "quantile": q}, v[f"p{q}"]) for st, v in lat.items() for q in ("50", "95", "99")],
+        )
+        with self._lock:
+            counters = dict(self.counters)
+            service_counters = {n: dict(s.heartbeat.counters) for n, s in self._heartbeats.items()}
+            trig = self._slowdown
+        metric(
+            "glareguard_monitor_messages_total",
+            "counter",
+            "messages the monitor received or rejected",
+            [({"kind": k}, float(v)) for k, v in counters.items()],
+        )
+        metric(
+            "glareguard_service_events_total",
+            "counter",
+            "counters reported in service heartbeats",
+            [
+                ({"service": n, "counter": k}, float(v))
+                for n, c in service_counters.items()
+                for k, v in c.items()
+            ],
+        )
+        if trig is not None:
+            metric(
+                "glareguard_slowdown_active",
+                "gauge",
+                "1 while a slow-down is requested",
+                [({}, float(trig.active))],
+            )
+            metric(
+                "glareguard_low_reliability_ratio",
+                "gauge",
+                "smoothed low-reliability pixel ratio",
+                [({}, trig.ratio)],
+            )
+        return "\n".join(lines) + "\n"

@@ -1,0 +1,1 @@
+"""The four baselines of Table V; each shares projection, grid and hysteresis with RGF."""

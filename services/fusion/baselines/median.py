@@ -1,0 +1,55 @@
+"""Spatial median baseline: a k x k median of depth that ignores holes, then validity gating.
+
+Output pixel = median of the non-zero depths in its k x k window (k = 5), provided at least
+``min_valid_fraction`` of the window (default half: 13 of 25) holds a measurement; otherwise 0 (hole).
+Ignoring zeros keeps hole borders from being eroded towards 0; the majority rule keeps the filter from
+inventing depth inside large holes (a plain median with zeros counted would return 0 there as well).
+Even counts take the mean of the two middle values. The window is clipped at the image border.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+F32 = npt.NDArray[np.float32]
+
+
+@numba.njit(cache=True, nogil=True)
+def _median_kernel(depth: F32, k: int, min_valid: int, out: F32) -> None:
+    h, w = depth.shape
+    rad = k // 2
+    buf = np.empty(k * k, np.float32)
+    for v in range(h):
+        for u in range(w):
+            n = 0
+            for vv in range(max(v - rad, 0), min(v + rad + 1, h)):
+                for uu in range(max(u - rad, 0), min(u + rad + 1, w)):
+                    d = depth[vv, uu]
+                    if d > 0.0:
+                        # insertion sort into buf[0:n]
+                        j = n
+                        while j > 0 and buf[j - 1] > d:
+                            buf[j] = buf[j - 1]
+                            j -= 1
+                        buf[j] = d
+                        n += 1
+            if n < min_valid or n == 0:
+                out[v, u] = 0.0
+            elif n % 2 == 1:
+                out[v, u] = buf[n // 2]
+            else:
+                out[v, u] = np.float32(0.5 * (np.float64(buf[n // 2 - 1]) + np.float64(buf[n // 2])))
+
+
+def median_filter_depth(depth_m: F32, kernel: int = 5, min_valid_fraction: float = 0.5) -> F32:
+    """float32 (H, W) hole-aware median of ``depth_m`` (float32 (H, W), 0 = hole)."""
+    if kernel < 1 or kernel % 2 == 0:
+        raise ValueError("kernel must be a positive odd number")
+    min_valid = max(1, math.ceil(min_valid_fraction * kernel * kernel - 1e-9))
+    out = np.empty_like(depth_m, dtype=np.float32)
+    _median_kernel(np.ascontiguousarray(depth_m, np.float32), kernel, min_valid, out)
+    return out

@@ -1,0 +1,156 @@
+"""The numba kernel of one RGF frame: projection, binning, rays, EMA and hysteresis in one pass.
+
+Same rule and same floating-point operations, in the same order, as ``rgf.rgf_numpy`` (the reference);
+``tests/unit/fusion/test_kernels.py`` checks that both give identical maps. Single-threaded on purpose
+(``parallel`` off): the services share a small CPU with DRM-Net inference.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from services.fusion.hysteresis import next_state
+from services.fusion.raytrace import trace_ray
+
+F32 = npt.NDArray[np.float32]
+F64 = npt.NDArray[np.float64]
+
+# Bits of the per-cell scratch flags.
+HAS_MARK = 1
+HAS_ENTRY = 2
+TARGET_END = 4
+TARGET_CLIP = 8
+RAY_FREE = 16
+
+
+@numba.njit(cache=True, nogil=True)
+def rgf_frame_kernel(
+    depth: F32,
+    rel: F32,
+    pose: F64,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    range_min: float,
+    range_max: float,
+    z_lo: float,
+    z_hi: float,
+    mark_r: float,
+    clear_r: float,
+    res: float,
+    origin_ix: int,
+    origin_iy: int,
+    gate: float,
+    use_weight: bool,
+    lam: float,
+    t_on: float,
+    t_off: float,
+    tau_r: float,
+    p: F32,
+    state: npt.NDArray[np.int8],
+    sum_w: F64,
+    n_ent: npt.NDArray[np.int32],
+    flags: npt.NDArray[np.uint8],
+    accepted: F32,
+) -> tuple[int, int, int]:
+    """Update ``p``/``state`` in place; scratch ``sum_w``/``n_ent``/``flags`` must be zero and are left zero.
+
+    Returns (valid pixels, valid pixels with R < tau_r, pixels with R < tau_r).
+    """
+    h, w = depth.shape
+    rows, cols = p.shape
+    t00, t01, t02, t03 = pose[0, 0], pose[0, 1], pose[0, 2], pose[0, 3]
+    t10, t11, t12, t13 = pose[1, 0], pose[1, 1], pose[1, 2], pose[1, 3]
+    t20, t21, t22, t23 = pose[2, 0], pose[2, 1], pose[2, 2], pose[2, 3]
+    inv_res = 1.0 / res
+    mark_r2 = mark_r * mark_r
+    clear_r2 = clear_r * clear_r
+    xfs = np.empty(w, np.float64)
+    for u in range(w):
+        xfs[u] = (u - cx) / fx
+    n_valid = 0
+    n_low_valid = 0
+    n_low_all = 0
+    for v in range(h):
+        yf = (v - cy) / fy
+        for u in range(w):
+            r_u = rel[v, u]
+            low = r_u < tau_r
+            n_low_all += low
+            d32 = depth[v, u]
+            if not (d32 > 0.0 and d32 >= range_min and d32 <= range_max):
+                accepted[v, u] = 0.0
+                continue
+            n_valid += 1
+            n_low_valid += low
+            if not r_u >= gate:
+                accepted[v, u] = 0.0
+                continue
+            accepted[v, u] = d32
+            d = np.float64(d32)
+            x = xfs[u] * d
+            y = yf * d
+            z = d
+            wz = t20 * x + t21 * y + t22 * z + t23
+            if wz > z_hi:
+                continue
+            wx = t00 * x + t01 * y + t02 * z + t03
+            wy = t10 * x + t11 * y + t12 * z + t13
+            rng2 = x * x + y * y + z * z
+            col = math.floor(wx * inv_res) - origin_ix
+            row = math.floor(wy * inv_res) - origin_iy
+            inside = row >= 0 and row < rows and col >= 0 and col < cols
+            if rng2 <= clear_r2:
+                if inside:
+                    flags[row, col] |= TARGET_END
+            else:
+                scale = clear_r / math.sqrt(rng2)
+                px = t03 + (wx - t03) * scale
+                py = t13 + (wy - t13) * scale
+                tc = math.floor(px * inv_res) - origin_ix
+                tr = math.floor(py * inv_res) - origin_iy
+                if tr >= 0 and tr < rows and tc >= 0 and tc < cols:
+                    flags[tr, tc] |= TARGET_CLIP
+            if inside:
+                if wz >= z_lo:
+                    if rng2 <= mark_r2:
+                        sum_w[row, col] += np.float64(r_u) if use_weight else 1.0
+                        n_ent[row, col] += 1
+                        flags[row, col] |= HAS_MARK
+                elif rng2 <= clear_r2:
+                    flags[row, col] |= HAS_ENTRY
+
+    cam_c = math.floor(t03 * inv_res) - origin_ix
+    cam_r = math.floor(t13 * inv_res) - origin_iy
+    for r in range(rows):
+        for c in range(cols):
+            f = flags[r, c]
+            if f & TARGET_END:
+                trace_ray(cam_r, cam_c, r, c, False, flags, RAY_FREE)
+            elif f & TARGET_CLIP:
+                trace_ray(cam_r, cam_c, r, c, True, flags, RAY_FREE)
+
+    for r in range(rows):
+        for c in range(cols):
+            f = flags[r, c]
+            if f == 0:
+                continue
+            if f & HAS_MARK:
+                e = sum_w[r, c] / n_ent[r, c]
+            elif f & (HAS_ENTRY | RAY_FREE):
+                e = 0.0
+            else:
+                flags[r, c] = 0
+                continue
+            pn = np.float32(lam * np.float64(p[r, c]) + (1.0 - lam) * e)
+            p[r, c] = pn
+            state[r, c] = next_state(float(pn), state[r, c], t_on, t_off)
+            sum_w[r, c] = 0.0
+            n_ent[r, c] = 0
+            flags[r, c] = 0
+    return n_valid, n_low_valid, n_low_all

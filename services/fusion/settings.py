@@ -1,0 +1,144 @@
+"""Settings of the fusion core: every Table II value and every design.md default is a field here.
+
+Nested sections keep overrides readable (``rgf.tau_r=0.4``, ``grid.size_m=8``). Defaults are the paper's
+Table II unless the docstring of a field says where else they come from.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
+
+RgfMode = Literal["weighted_gate", "weighted_only", "gate_only"]
+DegradedDenominator = Literal["valid", "all"]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+
+class SensorSettings(_Section):
+    """Depth validity gate: depth outside [range_min_m, range_max_m] counts as no measurement."""
+
+    range_min_m: float = Field(0.17, gt=0.0)
+    range_max_m: float = Field(10.0, gt=0.0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> SensorSettings:
+        if self.range_min_m >= self.range_max_m:
+            raise ValueError("sensor.range_min_m must be below sensor.range_max_m")
+        return self
+
+
+class GridSettings(_Section):
+    """The rolling 2-D window centred on the robot (12 x 12 m at 0.05 m in Table II)."""
+
+    size_m: float = Field(12.0, gt=0.0)
+    resolution_m: float = Field(0.05, gt=0.0)
+
+    @property
+    def cells(self) -> int:
+        """Cells per side (rows == cols)."""
+        return max(1, round(self.size_m / self.resolution_m))
+
+
+class BandSettings(_Section):
+    """2.5-D projection height band in world z; endpoints below it are floor hits (free evidence)."""
+
+    z_min_m: float = 0.1
+    z_max_m: float = 2.0
+
+    @model_validator(mode="after")
+    def _ordered(self) -> BandSettings:
+        if self.z_min_m >= self.z_max_m:
+            raise ValueError("band.z_min_m must be below band.z_max_m")
+        return self
+
+
+class RangeSettings(_Section):
+    """Mark/clear range (5 m in Table II), measured from the camera's optical centre."""
+
+    mark_range_m: float = Field(5.0, gt=0.0)
+    clear_range_m: float = Field(5.0, gt=0.0)
+
+
+class RgfSettings(_Section):
+    """Eq. 3-4: ``mode`` picks the Table VI variant; ``lambda_`` is the forgetting factor."""
+
+    mode: RgfMode = "weighted_gate"
+    lambda_: float = Field(0.85, ge=0.0, lt=1.0, validation_alias=AliasChoices("lambda_", "lambda"))
+    tau_r: float = Field(0.3, ge=0.0, le=1.0)
+
+
+class HysteresisSettings(_Section):
+    """Binarisation thresholds: occupied when p >= t_on, leaves occupied only when p < t_off."""
+
+    t_on: float = Field(0.7, gt=0.0, le=1.0)
+    t_off: float = Field(0.5, ge=0.0, lt=1.0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> HysteresisSettings:
+        if self.t_off > self.t_on:
+            raise ValueError("hysteresis.t_off must not exceed hysteresis.t_on")
+        return self
+
+
+class InflationSettings(_Section):
+    """Nav2 InflationLayer: inflation radius 0.55 m (Table II), k = 10 and robot radius 0.1 + 0.01 (Nav2)."""
+
+    inflation_radius_m: float = Field(0.55, ge=0.0)
+    cost_scaling_factor: float = Field(10.0, ge=0.0)
+    inscribed_radius_m: float = Field(0.11, ge=0.0)
+    inflate_unknown: bool = False
+
+
+class DegradedSettings(_Section):
+    """Degraded sensing mode (Discussion C): EMA of the low-reliability ratio with on/off thresholds."""
+
+    alpha: float = Field(0.2, gt=0.0, le=1.0)
+    on_ratio: float = Field(0.5, ge=0.0, le=1.0)
+    off_ratio: float = Field(0.35, ge=0.0, le=1.0)
+    denominator: DegradedDenominator = "valid"
+
+    @model_validator(mode="after")
+    def _ordered(self) -> DegradedSettings:
+        if self.off_ratio > self.on_ratio:
+            raise ValueError("degraded.off_ratio must not exceed degraded.on_ratio")
+        return self
+
+
+class BaselineSettings(_Section):
+    """Parameters of the four baselines (design.md section 3)."""
+
+    median_kernel: int = Field(5, ge=1)
+    median_min_valid_fraction: float = Field(0.5, gt=0.0, le=1.0)
+    temporal_alpha: float = Field(0.4, gt=0.0, le=1.0)
+    temporal_delta: float = Field(20.0, gt=0.0)  # in depth units (1/depth_scale m): 20 mm at scale 1000
+    temporal_persistence_valid: int = Field(2, ge=1, le=8)
+    temporal_persistence_window: int = Field(4, ge=1, le=8)
+    tsdf_voxel_m: float = Field(0.05, gt=0.0)
+    tsdf_truncation_m: float = Field(0.15, gt=0.0)
+    tsdf_max_weight: float = Field(5.0, gt=0.0)
+
+    @model_validator(mode="after")
+    def _checks(self) -> BaselineSettings:
+        if self.median_kernel % 2 != 1:
+            raise ValueError("baselines.median_kernel must be odd")
+        if self.temporal_persistence_valid > self.temporal_persistence_window:
+            raise ValueError("baselines.temporal_persistence_valid must not exceed the window")
+        return self
+
+
+class FusionSettings(_Section):
+    """All settings of the fusion core; ``FusionSettings()`` is the paper's configuration."""
+
+    sensor: SensorSettings = SensorSettings()
+    grid: GridSettings = GridSettings()
+    band: BandSettings = BandSettings()
+    ranges: RangeSettings = RangeSettings()
+    rgf: RgfSettings = RgfSettings()
+    hysteresis: HysteresisSettings = HysteresisSettings()
+    inflation: InflationSettings = InflationSettings()
+    degraded: DegradedSettings = DegradedSettings()
+    baselines: BaselineSettings = BaselineSettings()

@@ -1,0 +1,21 @@
+"""Spikes of both signs from multipath and mismatched correspondences.
+
+IR light that bounces floor -> wall -> camera, or a repetitive texture that the matcher pairs with the
+wrong dot, shifts the disparity of a whole region by a roughly constant offset (``blobs.py`` carries
+one log-normal offset per blob, sign positive with probability ``p_positive``). A positive offset makes
+depth too SHORT: a floor pixel shortened below ~2/3 of its range lifts its 3-D point into the obstacle
+height band [0.1, 2.0] m for a camera 0.3 m high, which is how phantom obstacles form. A negative
+offset makes it too long and pushes the point below the floor (or out of range: a hole).
+Multipath is stronger on glossy floors, so the offset there is amplified by ``glossy_gain``.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def spike_offset(blob_value: float, glossy: float, within: float) -> float:
+    """Disparity offset (px) of a pixel inside a spike blob; ``within`` in [0, 1] adds a gentle ramp."""
+    gain = 1.3 if glossy > 0.5 else 1.0
+    return blob_value * gain * (0.8 + 0.4 * within)

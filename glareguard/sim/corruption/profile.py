@@ -1,0 +1,131 @@
+"""Glare profiles: the per-level, per-scene parameters of the lighting and the corruption models.
+
+A profile is a frozen dataclass; ``as_array`` packs the per-pixel parameters into the float64 vector
+the numba kernel indexes with the ``P_*`` constants. The values were calibrated with
+``glareguard sim stats`` against Table III of the paper (see docs/simulator.md for the table).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from glareguard.errors import InputError
+from glareguard.sim.blobs import BlobParams
+
+GLARE_LEVELS: tuple[str, ...] = ("L0", "L1", "L2")
+
+(
+    P_SUBPIX,
+    P_QUANT,
+    P_EDGE,
+    P_DARK,
+    P_SPEC_HOLE,
+    P_SPEC_MIRROR,
+    P_GRAZE,
+    P_GLASS_SEE,
+    P_GLASS_HOLE,
+    P_GLASS_REFL,
+    P_SUN_HOLE,
+    P_SPECKLE,
+    P_SUN_SIGMA,
+    N_PARAMS,
+) = range(14)
+
+
+@dataclass(frozen=True)
+class GlareProfile:
+    """Lighting and corruption parameters of one (scene, level)."""
+
+    # Lighting (RGB and the cue fields).
+    led: float = 0.8  # ceiling LED intensity
+    window: float = 0.4  # window (sky) light intensity
+    sun: float = 0.0  # direct sun through windows
+    gloss: float = 0.3  # multiplier of the glossy materials' specular strength (polish, wetness)
+    ambient: float = 0.35
+    # Base noise (noise.py).
+    subpixel: float = 0.08  # stereo matching RMS error in px
+    quant_px: float = 1.0 / 32.0  # disparity quantisation step
+    # IR-pattern loss (holes.py).
+    edge_p: float = 0.5
+    dark_p: float = 0.05
+    graze_cos: float = 0.0
+    # Specular glare (specular.py): thresholds on the modulated specular radiance.
+    spec_hole_t: float = 9.0
+    spec_mirror_t: float = 5.0
+    # Glass (glass.py).
+    glass_see: float = 0.05
+    glass_hole: float = 0.05
+    glass_refl_t: float = 9.0
+    # Sunlight (sunlight.py).
+    sun_hole_t: float = 9.0
+    speckle_p: float = 0.0
+    sun_sigma: float = 1.0
+    # Image-space artifact processes (multipath.py, holes.py).
+    spike_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05, value_scale=2.0))
+    hole_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05))
+
+    def as_array(self) -> npt.NDArray[np.float64]:
+        a = np.zeros(N_PARAMS, np.float64)
+        a[P_SUBPIX], a[P_QUANT], a[P_EDGE], a[P_DARK] = self.subpixel, self.quant_px, self.edge_p, self.dark_p
+        a[P_SPEC_HOLE], a[P_SPEC_MIRROR], a[P_GRAZE] = self.spec_hole_t, self.spec_mirror_t, self.graze_cos
+        a[P_GLASS_SEE], a[P_GLASS_HOLE], a[P_GLASS_REFL] = self.glass_see, self.glass_hole, self.glass_refl_t
+        a[P_SUN_HOLE], a[P_SPECKLE], a[P_SUN_SIGMA] = self.sun_hole_t, self.speckle_p, self.sun_sigma
+        return a
+
+
+_BASE: dict[str, GlareProfile] = {
+    "L0": GlareProfile(),
+    "L1": GlareProfile(
+        led=1.0,
+        window=0.7,
+        sun=0.8,
+        gloss=1.0,
+        edge_p=0.6,
+        dark_p=0.15,
+        graze_cos=0.08,
+        spec_hole_t=1.2,
+        spec_mirror_t=0.6,
+        glass_see=0.55,
+        glass_hole=0.15,
+        glass_refl_t=0.5,
+        sun_hole_t=0.9,
+        speckle_p=0.15,
+        sun_sigma=3.0,
+        spike_blobs=BlobParams(rate=0.9, mean_life=9.0, value_scale=3.0, value_sigma=0.7),
+        hole_blobs=BlobParams(rate=0.9, mean_life=9.0),
+    ),
+    "L2": GlareProfile(
+        led=1.3,
+        window=1.0,
+        sun=1.6,
+        gloss=1.8,
+        edge_p=0.8,
+        dark_p=0.35,
+        graze_cos=0.16,
+        spec_hole_t=0.5,
+        spec_mirror_t=0.25,
+        glass_see=0.8,
+        glass_hole=0.12,
+        glass_refl_t=0.3,
+        sun_hole_t=0.6,
+        speckle_p=0.35,
+        sun_sigma=6.0,
+        spike_blobs=BlobParams(rate=2.5, mean_life=10.0, value_scale=4.0, value_sigma=0.8),
+        hole_blobs=BlobParams(rate=2.5, mean_life=10.0),
+    ),
+}
+
+# Per-scene adjustments: each category's dominant failure mode (paper IV.B).
+_SCENE_TWEAKS: dict[tuple[str, str], dict[str, object]] = {}
+
+
+def glare_profile(scene: str, level: str) -> GlareProfile:
+    """The profile of ``scene`` at ``level`` (L0, L1, L2)."""
+    if level not in GLARE_LEVELS:
+        raise InputError(f"unknown glare level {level!r}; choose one of {', '.join(GLARE_LEVELS)}")
+    prof = _BASE[level]
+    tweak = _SCENE_TWEAKS.get((scene, level))
+    return replace(prof, **tweak) if tweak else prof  # type: ignore[arg-type]

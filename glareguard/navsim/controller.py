@@ -13,8 +13,9 @@ from glareguard.navsim.settings import ControllerSettings, RobotSettings
 
 def nearest_index(path_xy_m: npt.NDArray[np.float64], pose: Pose2D, from_index: int, window: int = 60) -> int:
     """Index of the path point nearest the robot, searched forward from ``from_index`` (progress is monotone)."""
-    lo = max(0, min(from_index, path_xy_m.shape[0] - 1))
-    hi = min(path_xy_m.shape[0], lo + window)
+    n: int = int(path_xy_m.shape[0])
+    lo = max(0, min(from_index, n - 1))
+    hi = min(n, lo + window)
     seg = path_xy_m[lo:hi]
     d2 = (seg[:, 0] - pose.x_m) ** 2 + (seg[:, 1] - pose.y_m) ** 2
     return lo + int(np.argmin(d2))

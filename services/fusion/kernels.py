@@ -25,6 +25,9 @@ HAS_ENTRY = 2
 TARGET_END = 4
 TARGET_CLIP = 8
 RAY_FREE = 16
+# Encoding of out-of-window target cells as one int64: (row + OFFSET) * BASE + (col + OFFSET).
+KEY_OFFSET = 1 << 30
+KEY_BASE = 1 << 31
 
 
 @numba.njit(cache=True, nogil=True)
@@ -73,6 +76,11 @@ def rgf_frame_kernel(
     xfs = np.empty(w, np.float64)
     for u in range(w):
         xfs[u] = (u - cx) / fx
+    # Ray targets outside the window (rays still cross it), as int64 keys of (row, col).
+    far_end = {np.int64(0)}
+    far_end.clear()
+    far_clip = {np.int64(0)}
+    far_clip.clear()
     n_valid = 0
     n_low_valid = 0
     n_low_all = 0
@@ -108,6 +116,8 @@ def rgf_frame_kernel(
             if rng2 <= clear_r2:
                 if inside:
                     flags[row, col] |= TARGET_END
+                else:
+                    far_end.add((row + KEY_OFFSET) * KEY_BASE + (col + KEY_OFFSET))
             else:
                 scale = clear_r / math.sqrt(rng2)
                 px = t03 + (wx - t03) * scale
@@ -116,6 +126,8 @@ def rgf_frame_kernel(
                 tr = math.floor(py * inv_res) - origin_iy
                 if tr >= 0 and tr < rows and tc >= 0 and tc < cols:
                     flags[tr, tc] |= TARGET_CLIP
+                else:
+                    far_clip.add((tr + KEY_OFFSET) * KEY_BASE + (tc + KEY_OFFSET))
             if inside:
                 if wz >= z_lo:
                     if rng2 <= mark_r2:
@@ -134,6 +146,15 @@ def rgf_frame_kernel(
                 trace_ray(cam_r, cam_c, r, c, False, flags, RAY_FREE)
             elif f & TARGET_CLIP:
                 trace_ray(cam_r, cam_c, r, c, True, flags, RAY_FREE)
+    for key in far_end:
+        trace_ray(
+            cam_r, cam_c, key // KEY_BASE - KEY_OFFSET, key % KEY_BASE - KEY_OFFSET, False, flags, RAY_FREE
+        )
+    for key in far_clip:
+        if key not in far_end:
+            trace_ray(
+                cam_r, cam_c, key // KEY_BASE - KEY_OFFSET, key % KEY_BASE - KEY_OFFSET, True, flags, RAY_FREE
+            )
 
     for r in range(rows):
         for c in range(cols):

@@ -13,7 +13,8 @@ the same rule and is tested to give bit-identical maps):
    endpoints at or below the band top cast a free-space ray on the ground plane from the camera cell
    towards the endpoint, stopping short of the endpoint cell (``raytrace.py``); beyond the clear range
    the ray is clipped at the clear range and clears its last cell too. Rays are traced once per
-   *unique* target cell of the frame, not once per pixel (identical result: a ray only clears).
+   *unique* target cell of the frame, not once per pixel (identical result: a ray only clears); a
+   target outside the window still has its ray traced through the window.
    Endpoints above the band give no evidence.
 3. Like Nav2's ObstacleLayer, marking wins over clearing within a frame: a cell with an obstacle
    endpoint this frame ignores the rays through it and the floor hits in it (otherwise the foot of every
@@ -38,6 +39,7 @@ import numpy as np
 import numpy.typing as npt
 
 from services.fusion.hysteresis import apply_hysteresis
+from services.fusion.kernels import KEY_BASE, KEY_OFFSET
 from services.fusion.raytrace import ray_cells
 from services.fusion.settings import FusionSettings, RgfMode
 
@@ -205,13 +207,16 @@ def rgf_numpy(
     py = cam_y + (wy - cam_y) * scale
     tcol = np.where(near, col, np.floor(px * inv_res).astype(np.int64) - params.origin_ix)
     trow = np.where(near, row, np.floor(py * inv_res).astype(np.int64) - params.origin_iy)
-    tin = below_top & (trow >= 0) & (trow < rows) & (tcol >= 0) & (tcol < cols)
-    target_flat = trow[tin] * cols + tcol[tin]
-    end_cells = np.unique(target_flat[near[tin]])
-    clip_cells = np.setdiff1d(np.unique(target_flat[~near[tin]]), end_cells)
-    tr = np.concatenate([end_cells // cols, clip_cells // cols]).astype(np.int64)
-    tc = np.concatenate([end_cells % cols, clip_cells % cols]).astype(np.int64)
-    inc = np.concatenate([np.zeros(end_cells.size, bool), np.ones(clip_cells.size, bool)])
+    # Unique target cells, inside the window or not (a ray to an outside target still crosses it);
+    # a cell that holds an endpoint is traced stopping short even if a clipped ray also ends there.
+    key = (trow[below_top] + KEY_OFFSET) * KEY_BASE + (tcol[below_top] + KEY_OFFSET)
+    is_near = near[below_top]
+    end_keys = np.unique(key[is_near])
+    clip_keys = np.setdiff1d(np.unique(key[~is_near]), end_keys)
+    keys = np.concatenate([end_keys, clip_keys])
+    tr = keys // KEY_BASE - KEY_OFFSET
+    tc = keys % KEY_BASE - KEY_OFFSET
+    inc = np.concatenate([np.zeros(end_keys.size, bool), np.ones(clip_keys.size, bool)])
     rr, cc = ray_cells(cam_r, cam_c, tr, tc, inc)
     ok = (rr >= 0) & (rr < rows) & (cc >= 0) & (cc < cols)
     ray_free = np.zeros(n_cells, bool)

@@ -1,0 +1,107 @@
+"""The reliability service: RGB-D frames in, quantised DRM-Net reliability maps out.
+
+The frame subscription holds one sample (newest wins): when inference falls behind the source, the
+service always serves the newest frame and counts the ones it skipped (by sequence gaps), so it never
+works through a queue of stale frames.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from glareguard.bus.service import ServiceBase
+from glareguard.bus.transport import Transport
+from glareguard.errors import InputError
+from schemas import codec, keys
+from schemas.messages import ReliabilityMap, RgbdFrame
+from services.reliability.node_settings import ReliabilityServiceSettings
+
+F32 = npt.NDArray[np.float32]
+
+
+class Estimator(Protocol):
+    """What the node needs of ``ReliabilityEstimator``."""
+
+    @property
+    def model_id(self) -> str: ...
+    @property
+    def tau_r(self) -> float: ...
+    def setup(self) -> None: ...
+    def predict(
+        self, rgb: npt.NDArray[np.uint8] | None, depth_m: F32, prev_depth_m: F32 | None = None
+    ) -> F32: ...
+
+
+class ReliabilityNode:
+    def __init__(
+        self, settings: ReliabilityServiceSettings, transport: Transport, estimator: Estimator
+    ) -> None:
+        self.settings = settings
+        rid = settings.robot_id
+        self.base = ServiceBase(
+            transport, rid, "reliability", settings.heartbeat_period_s, settings.max_message_bytes
+        )
+        self.estimator = estimator
+        estimator.setup()
+        self.base.mode = estimator.model_id
+        self._frames = transport.subscribe(keys.rgbd(rid), capacity=1)
+        self._pub = transport.publisher(keys.reliability(rid))
+        self._prev_depth: F32 | None = None
+        self._last_seq: int | None = None
+        for name in ("frames_in", "frames_served", "frames_skipped"):
+            self.base.counters[name] = 0
+        self.base.state = "ok"
+        self.base.heartbeat(force=True)
+
+    def step(self, timeout_s: float = 0.1) -> bool:
+        """Serve the newest frame if one arrives within ``timeout_s``; True when a map was published."""
+        sample = self._frames.recv(timeout_s)
+        self.base.heartbeat()
+        if sample is None:
+            return False
+        self.base.count("frames_in")
+        frame = self.base.decode(sample, RgbdFrame)
+        if frame is None:
+            return False
+        seq = frame.header.seq
+        if self._last_seq is not None and seq > self._last_seq + 1:
+            self.base.count("frames_skipped", seq - self._last_seq - 1)
+        elif self._last_seq is not None and seq <= self._last_seq:
+            self._prev_depth = None  # the source restarted or looped: no temporal term across it
+        self._last_seq = seq
+        t0 = time.perf_counter()
+        depth = frame.depth_m()
+        prev = self._prev_depth if self.settings.use_temporal else None
+        if prev is not None and prev.shape != depth.shape:
+            prev = None
+        try:
+            reliability = self.estimator.predict(frame.rgb, depth, prev)
+        except InputError as exc:
+            self.base.count("bad_messages")
+            self.base.log.warning("dropped frame seq %d: %s", seq, exc)
+            return False
+        infer_ms = (time.perf_counter() - t0) * 1e3
+        self._prev_depth = depth
+        queue_ms = max(0.0, (sample.received_ns - frame.header.stamp_ns) / 1e6)
+        header = frame.header.with_timings(reliability__transport=queue_ms, reliability__infer=infer_ms)
+        msg = ReliabilityMap.quantise(
+            header,
+            reliability,
+            self.estimator.model_id,
+            self.estimator.tau_r,
+            bits=self.settings.bits,
+            skipped_frames=self.base.counters["frames_skipped"],
+        )
+        self._pub.put(codec.encode(msg, self.settings.max_message_bytes))
+        self.base.count("frames_served")
+        return True
+
+    def run(self, stop: threading.Event) -> None:
+        while not stop.is_set():
+            self.step(0.1)
+        self.base.stopping()

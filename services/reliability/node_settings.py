@@ -1,0 +1,28 @@
+"""Settings of the reliability service: bus + robot + model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from glareguard.bus.settings import BusSettings
+from schemas.codec import DEFAULT_MAX_BYTES
+from schemas.messages import ROBOT_ID_PATTERN
+
+
+class ReliabilityServiceSettings(BaseModel):
+    model_config = ConfigDict(extra="forbid", protected_namespaces=())
+
+    robot_id: str = Field(default="robot", pattern=ROBOT_ID_PATTERN)
+    bus: BusSettings = Field(default_factory=BusSettings)
+    model_path: Path | None = Field(default=None, description="ONNX model; default: the shipped DRM-Net")
+    threads: int = Field(default=1, ge=1, description="ONNX Runtime intra-op threads")
+    providers: list[str] | None = Field(
+        default=None, description="ONNX Runtime providers; default: best available"
+    )
+    bits: Literal[8, 16] = Field(default=8, description="quantisation of published maps")
+    use_temporal: bool = Field(default=True, description="feed |D_t - D_t-1| from the previous served frame")
+    heartbeat_period_s: float = Field(default=0.5, gt=0)
+    max_message_bytes: int = Field(default=DEFAULT_MAX_BYTES, gt=0)

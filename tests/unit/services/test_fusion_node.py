@@ -1,0 +1,150 @@
+"""Fusion node logic (join by seq, bounded wait, fallback, queryable, bad input) with a fake engine."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import pytest
+
+from glareguard.bus import MemoryHub, MemoryTransport
+from schemas import codec, keys
+from schemas.messages import Costmap, Heartbeat, SlowdownTrigger
+from services.fusion.node import FusionNode
+from services.fusion.node_settings import FusionServiceSettings
+from tests.unit.services.fakes import RID, FakeEngine, frame, rmap
+
+
+class Rig:
+    def __init__(self, **overrides: Any) -> None:
+        hub = MemoryHub()
+        self.engine = FakeEngine()
+        settings = FusionServiceSettings(robot_id=RID, **overrides)
+        self.node = FusionNode(settings, MemoryTransport(hub), lambda s, k: self.engine)
+        self.bus = MemoryTransport(hub)
+        self.costmaps = self.bus.subscribe(keys.costmap(RID), capacity=64)
+        self.slow = self.bus.subscribe(keys.slowdown(RID), capacity=64)
+        self.status = self.bus.subscribe(keys.status(RID, "fusion"), capacity=64)
+        self.frames = self.bus.publisher(keys.rgbd(RID))
+        self.maps = self.bus.publisher(keys.reliability(RID))
+
+    def out(self) -> list[Costmap]:
+        return [codec.decode(s.payload, Costmap) for s in self.costmaps.drain()]
+
+    def run_until(self, pred: Any, timeout_s: float = 3.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not pred():
+            if time.monotonic() > deadline:
+                pytest.fail("condition not reached")
+            self.node.step(0.01)
+
+
+def test_joins_frame_and_map_by_seq_in_either_order() -> None:
+    rig = Rig()
+    rig.frames.put(codec.encode(frame(1)))
+    rig.maps.put(codec.encode(rmap(1, 0.8)))
+    rig.maps.put(codec.encode(rmap(2, 0.2)))  # map first this time
+    rig.node.step(0.0)
+    rig.frames.put(codec.encode(frame(2)))
+    rig.node.step(0.0)
+    out = rig.out()
+    assert [c.header.seq for c in out] == [1, 2]
+    assert rig.engine.updates == pytest.approx([204 / 255, 51 / 255])
+    assert out[0].costs[0, 0] == 254 and out[0].occupancy[0, 0] == 100 and out[0].method == "drm_rgf"
+    assert out[1].costs[0, 0] == 0 and not out[1].fallback
+    assert {"fusion.update", "fusion.join_wait", "reliability.infer"} <= set(out[0].header.timings_ms)
+
+
+def test_frames_the_reliability_service_skipped_are_dropped_and_counted() -> None:
+    rig = Rig()
+    for seq in (1, 2, 3):
+        rig.frames.put(codec.encode(frame(seq)))
+    rig.maps.put(codec.encode(rmap(3)))
+    rig.node.step(0.0)
+    assert [c.header.seq for c in rig.out()] == [3]
+    assert rig.node.base.counters["frames_unjoined"] == 2
+
+
+def test_a_frame_waits_a_bounded_time_for_its_map() -> None:
+    rig = Rig(join_wait_s=0.05)
+    rig.maps.put(codec.encode(rmap(0)))  # reliability is alive
+    rig.frames.put(codec.encode(frame(5)))
+    rig.run_until(lambda: rig.node.base.counters["frames_unjoined"] == 1)
+    assert rig.out() == [] and not rig.node.fallback
+
+
+def test_fallback_when_maps_stop_and_recovery_when_they_return() -> None:
+    rig = Rig(reliability_timeout_s=0.2, join_wait_s=0.05)
+    rig.frames.put(codec.encode(frame(1)))
+    rig.maps.put(codec.encode(rmap(1)))
+    rig.node.step(0.0)
+    assert [c.fallback for c in rig.out()] == [False]
+    rig.run_until(lambda: rig.node.fallback)
+    rig.frames.put(codec.encode(frame(2)))
+    rig.node.step(0.0)
+    out = rig.out()
+    assert [(c.header.seq, c.fallback, c.method) for c in out] == [(2, True, "validity_gating")]
+    assert rig.engine.updates[-1] == 1.0  # R = 1 on every pixel: validity gating
+    beats = [codec.decode(s.payload, Heartbeat) for s in rig.status.drain()]
+    assert beats[-1].state == "fallback" and "validity gating" in beats[-1].detail
+    trig = [codec.decode(s.payload, SlowdownTrigger) for s in rig.slow.drain()]
+    assert (trig[-1].active, trig[-1].reason) == (True, "reliability_stale")
+    # reliability returns
+    rig.frames.put(codec.encode(frame(3)))
+    rig.maps.put(codec.encode(rmap(3)))
+    rig.node.step(0.0)
+    assert not rig.node.fallback
+    assert [(c.header.seq, c.fallback) for c in rig.out()] == [(3, False)]
+    trig = [codec.decode(s.payload, SlowdownTrigger) for s in rig.slow.drain()]
+    assert (trig[-1].active, trig[-1].reason) == (False, "clear")
+    assert codec.decode(rig.status.drain()[-1].payload, Heartbeat).state == "ok"
+    assert rig.node.base.counters["fallback_entered"] == 1
+
+
+def test_degraded_snapshot_turns_the_slowdown_on() -> None:
+    rig = Rig()
+    rig.engine.degraded = True
+    rig.frames.put(codec.encode(frame(1)))
+    rig.maps.put(codec.encode(rmap(1, 0.1)))
+    rig.node.step(0.0)
+    trig = codec.decode(rig.slow.drain()[-1].payload, SlowdownTrigger)
+    assert (trig.active, trig.reason, trig.ratio) == (True, "low_reliability", 0.6)
+    assert rig.out()[0].degraded is True
+
+
+def test_late_joiner_queries_the_latest_costmap_and_slowdown() -> None:
+    rig = Rig()
+    assert rig.bus.query(keys.costmap(RID)) == []
+    for seq in (1, 2):
+        rig.frames.put(codec.encode(frame(seq)))
+        rig.maps.put(codec.encode(rmap(seq)))
+        rig.node.step(0.0)
+    replies = rig.bus.query(keys.costmap(RID))
+    assert [codec.decode(r.payload, Costmap).header.seq for r in replies] == [2]
+    assert codec.decode(rig.bus.query(keys.slowdown(RID))[0].payload, SlowdownTrigger).active is False
+
+
+def test_bad_messages_leave_the_costmap_untouched() -> None:
+    rig = Rig()
+    rig.frames.put(codec.encode(frame(1)))
+    rig.maps.put(codec.encode(rmap(1)))
+    rig.node.step(0.0)
+    before = rig.bus.query(keys.costmap(RID))[0].payload
+    rig.out()
+    rig.frames.put(b"garbage")
+    rig.maps.put(b"\x93\x01\x02")
+    big = codec.encode(frame(2))
+    rig.node.base.max_bytes = len(big) - 1  # oversized from here on
+    rig.frames.put(big)
+    rig.node.step(0.0)
+    rig.node.base.max_bytes = codec.DEFAULT_MAX_BYTES
+    rig.engine.fail_next = True  # the core rejects a frame (e.g. wrong shape)
+    rig.frames.put(codec.encode(frame(3)))
+    rig.maps.put(codec.encode(rmap(3)))
+    rig.node.step(0.0)
+    assert rig.node.base.counters["bad_messages"] == 4
+    assert rig.out() == [] and rig.bus.query(keys.costmap(RID))[0].payload == before
+    rig.frames.put(codec.encode(frame(4)))
+    rig.maps.put(codec.encode(rmap(4)))
+    rig.node.step(0.0)
+    assert [c.header.seq for c in rig.out()] == [4]

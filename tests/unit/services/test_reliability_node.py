@@ -1,0 +1,69 @@
+"""Reliability node logic over the in-memory transport with a fake estimator."""
+
+from __future__ import annotations
+
+import msgpack
+import numpy as np
+
+from glareguard.bus import MemoryHub, MemoryTransport
+from schemas import codec, keys
+from schemas.messages import ReliabilityMap
+from services.reliability.node import ReliabilityNode
+from services.reliability.node_settings import ReliabilityServiceSettings
+from tests.unit.services.fakes import RID, FakeEstimator, frame
+
+
+def rig() -> tuple[ReliabilityNode, FakeEstimator, MemoryTransport, object]:
+    hub = MemoryHub()
+    est = FakeEstimator()
+    node = ReliabilityNode(ReliabilityServiceSettings(robot_id=RID), MemoryTransport(hub), est)
+    other = MemoryTransport(hub)
+    out = other.subscribe(keys.reliability(RID), capacity=16)
+    return node, est, other, out
+
+
+def test_serves_a_frame_with_same_seq_model_and_timings() -> None:
+    node, est, bus, out = rig()
+    assert est.set_up and node.base.mode == "fake-drm"
+    bus.publisher(keys.rgbd(RID)).put(codec.encode(frame(3)))
+    assert node.step(0.0) is True
+    rm = codec.decode(out.recv(0.0).payload, ReliabilityMap)  # type: ignore[attr-defined]
+    assert rm.header.seq == 3 and rm.model_id == "fake-drm" and rm.tau_r == 0.3
+    assert int(rm.reliability[0, 0]) == 191  # round(0.75 * 255)
+    assert {"reliability.infer", "reliability.transport"} <= set(rm.header.timings_ms)
+    assert est.calls == [(True, False)]
+
+
+def test_behind_it_serves_the_newest_and_counts_the_skipped() -> None:
+    node, est, bus, out = rig()
+    pub = bus.publisher(keys.rgbd(RID))
+    pub.put(codec.encode(frame(0)))
+    node.step(0.0)
+    for seq in range(1, 6):  # five frames arrive while the node is busy
+        pub.put(codec.encode(frame(seq)))
+    assert node.step(0.0) is True
+    assert node.step(0.0) is False  # nothing stale left to work through
+    served = [codec.decode(s.payload, ReliabilityMap).header.seq for s in out.drain()]  # type: ignore[attr-defined]
+    assert served == [0, 5]
+    assert node.base.counters["frames_skipped"] == 4 and node.base.counters["frames_served"] == 2
+    assert est.calls[-1] == (True, True)  # the temporal term uses the previous served frame
+
+
+def test_bad_messages_are_counted_and_dropped() -> None:
+    node, _, bus, out = rig()
+    pub = bus.publisher(keys.rgbd(RID))
+    body = codec.peek(codec.encode(frame(9)))
+    body["header"]["schema_version"] = 99
+    nan_depth = codec.peek(codec.encode(frame(10)))
+    nan_depth["depth"] = {
+        "dtype": "float32",
+        "shape": [6, 8],
+        "data": np.full(48, np.nan, np.float32).tobytes(),
+    }
+    for payload in (b"\x00\x01garbage", msgpack.packb(body), msgpack.packb(nan_depth), b"\xc1" * 10):
+        pub.put(payload)
+        assert node.step(0.0) is False
+    assert node.base.counters["bad_messages"] == 4
+    assert out.drain() == []  # type: ignore[attr-defined]
+    pub.put(codec.encode(frame(11)))
+    assert node.step(0.0) is True  # still running

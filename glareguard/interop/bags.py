@@ -481,20 +481,28 @@ def plan_import(
 
 def iter_frames(reader: BagReader, plan: BagPlan) -> Iterator[BagFrame]:
     """Decode the planned pairs in depth-stamp order (colour frames are buffered until matched)."""
-    want_color = {c for _, c in plan.pairs}
     partner = dict(plan.pairs)
+    uses: dict[int, int] = {}  # colour stamp -> depth frames still to pair with it
+    for _, c in plan.pairs:
+        uses[c] = uses.get(c, 0) + 1
     colors: dict[int, npt.NDArray[np.uint8]] = {}
     depths: dict[int, npt.NDArray[np.float32]] = {}
+    order = [d for d, _ in plan.pairs]  # sorted by depth stamp
+    head = 0
     t = plan.topics
     for topic, _, msg in reader.messages({t.depth, t.color}):
         s = stamp_ns(msg)
-        if topic == t.color and s in want_color:
+        if topic == t.color and s in uses:
             colors[s] = color_to_rgb(msg, topic)
         elif topic == t.depth and s in partner:
             depths[s] = depth_to_metres(msg, topic)
-        for ds in [d for d in depths if partner[d] in colors]:
+        # Yield strictly in depth-stamp order, so the TUM lists come out sorted.
+        while head < len(order) and order[head] in depths and partner[order[head]] in colors:
+            ds = order[head]
+            head += 1
             depth = depths.pop(ds)
-            rgb = colors[partner[ds]]
+            cs = partner[ds]
+            rgb = colors[cs]
             if rgb.shape[:2] != depth.shape:
                 raise RecordingError(
                     f"colour {rgb.shape[1]}x{rgb.shape[0]} on {t.color} differs from depth "
@@ -502,8 +510,9 @@ def iter_frames(reader: BagReader, plan: BagPlan) -> Iterator[BagFrame]:
                     "(realsense2_camera align_depth.enable:=true)"
                 )
             yield BagFrame(ds, rgb, depth, plan.tf.lookup(plan.world_frame, plan.camera.frame_id, ds))
-            if not any(partner[d] == partner[ds] for d in depths):
-                colors.pop(partner[ds], None)
+            uses[cs] -= 1
+            if uses[cs] == 0:
+                del colors[cs]
 
 
 # --- writing -------------------------------------------------------------------------------------

@@ -49,7 +49,8 @@ def depth_m(stamp_ns: int) -> npt.NDArray[np.float32]:
     t_wall = (WALL_X_M - pose[0, 3]) / rays[..., 0]
     with np.errstate(divide="ignore"):
         t_floor = np.where(rays[..., 2] < 0, -pose[2, 3] / rays[..., 2], np.inf)
-    return np.minimum(t_wall, t_floor).astype(np.float32)
+    out: npt.NDArray[np.float32] = np.minimum(t_wall, t_floor).astype(np.float32)
+    return out
 
 
 def rgb(stamp_ns: int) -> npt.NDArray[np.uint8]:
@@ -74,7 +75,9 @@ def _image(stamp_ns: int, frame: str, data: npt.NDArray[Any], encoding: str) -> 
 
 
 def _camera_info(stamp_ns: int) -> Any:
-    roi = TS.types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+    roi = TS.types["sensor_msgs/msg/RegionOfInterest"](
+        x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+    )
     return TS.types["sensor_msgs/msg/CameraInfo"](
         header=_header(stamp_ns, CAMERA_FRAME),
         height=H,
@@ -96,7 +99,9 @@ def _tf(stamp_ns: int, parent: str, child: str, xyz: tuple[float, ...], q: tuple
         translation=t["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2]),
         rotation=t["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
     )
-    ts = t["geometry_msgs/msg/TransformStamped"](header=_header(stamp_ns, parent), child_frame_id=child, transform=tr)
+    ts = t["geometry_msgs/msg/TransformStamped"](
+        header=_header(stamp_ns, parent), child_frame_id=child, transform=tr
+    )
     return t["tf2_msgs/msg/TFMessage"](transforms=[ts])
 
 
@@ -124,7 +129,11 @@ def write_bag(
         c_static = w.add_connection("/tf_static", tf_t, typestore=TS)
         t0 = 1_000_000_000
         if with_static_tf:
-            w.write(c_static, t0, TS.serialize_cdr(_tf(0, "base_link", CAMERA_FRAME, CAM_OFFSET, Q_BASE_CAM), tf_t))
+            w.write(
+                c_static,
+                t0,
+                TS.serialize_cdr(_tf(0, "base_link", CAMERA_FRAME, CAM_OFFSET, Q_BASE_CAM), tf_t),
+            )
         for i in range(frames):
             s = t0 + i * period_ns
             if with_tf:
@@ -134,7 +143,7 @@ def write_bag(
             if nan_holes:
                 d[:2, :] = np.nan
             if depth_encoding in ("16UC1", "mono16"):
-                data: npt.NDArray[Any] = np.round(d * 1000).astype(np.uint16)
+                data: npt.NDArray[Any] = np.round(np.nan_to_num(d, nan=0.0) * 1000).astype(np.uint16)
             elif depth_encoding == "32FC1":
                 data = d
             else:
@@ -147,7 +156,11 @@ def write_bag(
             elif color_encoding not in ("rgb8",):
                 col = col[..., :2]  # e.g. yuv422: 2 bytes per pixel
             cs = s + color_offset_ns
-            w.write(c_color, cs, TS.serialize_cdr(_image(cs, "camera_color_optical_frame", col, color_encoding), img_t))
+            w.write(
+                c_color,
+                cs,
+                TS.serialize_cdr(_image(cs, "camera_color_optical_frame", col, color_encoding), img_t),
+            )
     return path
 
 

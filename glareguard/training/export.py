@@ -77,3 +77,44 @@ def parity_max_abs_diff(model: DRMNet, onnx_path: Path, seed: int = 0, samples: 
         got = sess.run([OUTPUT_NAME], {INPUT_NAME: x})[0]
         worst = max(worst, float(np.max(np.abs(got - ref))))
     return worst
+
+
+def export_model(
+    model: DRMNet,
+    path: Path,
+    tau_r: float,
+    metrics: dict[str, object] | None = None,
+    extra: dict[str, object] | None = None,
+    model_id: str = "drm_net",
+    depth_norm_m: float = 5.0,
+    depth_clip_m: float = 10.0,
+) -> float:
+    """Export ``model`` to ``path`` with its ``.json`` metadata; returns the ORT-vs-PyTorch parity.
+
+    Raises ``ModelError`` when the exported graph differs from PyTorch by 1e-4 or more.
+    """
+    from glareguard.training.arch import count_gflops, count_weights
+    from glareguard.training.model import parameter_count
+    from services.reliability.model_file import ModelMetadata, write_metadata
+
+    export_onnx(model, path)
+    parity = parity_max_abs_diff(model, path)
+    if not parity < 1e-4:
+        raise ModelError(f"exported {path} differs from PyTorch by {parity:.2e} (>= 1e-4)")
+    meta = ModelMetadata(
+        model_id=model_id,
+        in_channels=model.in_channels,
+        depth_norm_m=depth_norm_m,
+        depth_clip_m=depth_clip_m,
+        tau_r=float(min(max(tau_r, 0.0), 1.0)),
+        weights=count_weights(model.in_channels),
+        parameters=parameter_count(model),
+        gflops=round(count_gflops(model.in_channels), 4),
+        metrics=dict(metrics or {}),
+        **(extra or {}),
+    )
+    meta_extra = meta.model_dump()
+    meta_extra["opset"] = OPSET
+    meta_extra["parity_max_abs_diff"] = parity
+    write_metadata(path, ModelMetadata.model_validate(meta_extra))
+    return parity

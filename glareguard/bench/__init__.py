@@ -1,0 +1,1 @@
+"""Benchmarks: each prints a rich table and writes JSON."""

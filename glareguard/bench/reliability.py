@@ -1,0 +1,109 @@
+"""DRM-Net latency at 320x240: ONNX Runtime CPU (1 and 2 threads), CUDA when present, PyTorch eager.
+
+One ``run_benchmark`` call measures every configuration on the same input in the same process, so the
+figures are comparable with each other (design.md: run-to-run noise on this machine is +-20-30 %).
+Times are per ``session.run`` (network only, no pre/post-processing) after warm-up.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from services.reliability.model_file import DEFAULT_MODEL_PATH, INPUT_NAME, OUTPUT_NAME, read_metadata
+
+
+def _time(fn: Callable[[], object], runs: int, warmup: int) -> dict[str, Any]:
+    for _ in range(warmup):
+        fn()
+    samples = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        samples.append((time.perf_counter() - t0) * 1e3)
+    arr = np.asarray(samples)
+    return {
+        "median_ms": float(np.median(arr)),
+        "p99_ms": float(np.percentile(arr, 99)),
+        "mean_ms": float(arr.mean()),
+        "min_ms": float(arr.min()),
+        "runs": runs,
+    }
+
+
+def _ort_case(
+    model: Path, x: np.ndarray, provider: str, threads: int, runs: int, warmup: int
+) -> dict[str, Any]:
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    opts.intra_op_num_threads = threads
+    opts.inter_op_num_threads = 1
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    sess = ort.InferenceSession(str(model), opts, providers=[provider])
+    res = _time(lambda: sess.run([OUTPUT_NAME], {INPUT_NAME: x}), runs, warmup)
+    res.update({"backend": "onnxruntime", "provider": provider, "threads": threads})
+    return res
+
+
+def _torch_case(
+    in_channels: int, x: np.ndarray, threads: int, runs: int, warmup: int
+) -> dict[str, Any] | None:
+    try:
+        import torch
+
+        from glareguard.training.model import DRMNet
+    except ImportError:
+        return None
+    torch.set_num_threads(threads)
+    model = DRMNet(in_channels).eval()
+    xt = torch.from_numpy(x)
+
+    def run() -> None:
+        with torch.no_grad():
+            model(xt)
+
+    res = _time(run, runs, warmup)
+    res.update(
+        {"backend": "pytorch-eager", "provider": "cpu", "threads": threads, "torch": str(torch.__version__)}
+    )
+    return res
+
+
+def run_benchmark(model: Path | None = None, runs: int = 200, warmup: int = 20) -> dict[str, Any]:
+    """Measure every available configuration; returns the JSON-ready result."""
+    import onnxruntime as ort
+
+    path = model or DEFAULT_MODEL_PATH
+    meta = read_metadata(path)
+    c, h, w = (meta.in_channels, meta.input_height, meta.input_width) if meta else (5, 240, 320)
+    x = np.random.default_rng(0).random((1, c, h, w), dtype=np.float32)
+    cases: list[dict[str, Any]] = []
+    for threads in (1, 2):
+        cases.append(_ort_case(path, x, "CPUExecutionProvider", threads, runs, warmup))
+    if "CUDAExecutionProvider" in ort.get_available_providers():
+        cases.append(_ort_case(path, x, "CUDAExecutionProvider", 1, runs, warmup))
+    skipped = []
+    torch_res = _torch_case(c, x, 2, max(20, runs // 4), 5)
+    if torch_res is None:
+        skipped.append("pytorch-eager (torch not installed)")
+    else:
+        cases.append(torch_res)
+    return {
+        "model": str(path),
+        "input_shape": [1, c, h, w],
+        "onnxruntime": ort.__version__,
+        "machine": {
+            "processor": platform.processor() or platform.machine(),
+            "python": platform.python_version(),
+        },
+        "goal_median_ms_2_threads": 6.0,
+        "cases": cases,
+        "skipped": skipped,
+    }

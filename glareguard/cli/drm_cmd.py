@@ -1,0 +1,313 @@
+"""DRM-Net commands: train, export, model info/eval, reliability scoring, reference stress test, bench.
+
+Heavy modules (torch, onnxruntime, the training code) are imported inside the commands.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+model_app = typer.Typer(help="The shipped DRM-Net model file: info and evaluation.", no_args_is_help=True)
+console = Console()
+
+
+def _write_json(path: Path | None, data: Any) -> None:
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+        console.print(f"wrote {path}")
+
+
+def _parse_crop(text: str | None) -> tuple[int, int] | None:
+    from glareguard.errors import ConfigError
+
+    if not text:
+        return None
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise ConfigError(f"--crop must look like 128x160 (height x width), got {text!r}") from exc
+    return (h, w)
+
+
+def train_cmd(
+    corpus: Annotated[Path, typer.Argument(help="corpus folder with TUM recordings and splits.json")],
+    out: Annotated[Path, typer.Option(help="run folder: checkpoints, history, exported model")] = Path(
+        "runs/drm_net"
+    ),
+    config: Annotated[Path | None, typer.Option(help="YAML file of TrainSettings")] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="override, e.g. --set epochs=10")] = None,
+    epochs: Annotated[int | None, typer.Option(help="epochs (paper: 60)")] = None,
+    steps_per_epoch: Annotated[int | None, typer.Option(help="batches per epoch (default: one pass)")] = None,
+    crop: Annotated[str | None, typer.Option(help="random training crops HxW, multiples of 16")] = None,
+    channels: Annotated[int | None, typer.Option(help="5 (RGB-D + delta depth) or 4 (RGB-D only)")] = None,
+    target: Annotated[str | None, typer.Option(help="soft | binary")] = None,
+    reference: Annotated[str | None, typer.Option(help="multiview | temporal")] = None,
+    seed: Annotated[int | None, typer.Option()] = None,
+    threads: Annotated[int | None, typer.Option(help="torch CPU threads")] = None,
+    resume: Annotated[bool, typer.Option(help="continue from OUT/last.pt")] = False,
+    export: Annotated[Path | None, typer.Option(help="ONNX path (default OUT/drm_net.onnx)")] = None,
+) -> None:
+    """Train DRM-Net (self-supervised, multi-view reference) and export the best checkpoint to ONNX."""
+    from glareguard.settings import load_settings
+    from glareguard.training.export import export_model
+    from glareguard.training.train import TrainSettings, load_checkpoint, train
+
+    overrides = [f"corpus={corpus}", f"out_dir={out}", *(set_ or [])]
+    for key, val in (
+        ("epochs", epochs),
+        ("steps_per_epoch", steps_per_epoch),
+        ("in_channels", channels),
+        ("target", target),
+        ("reference", reference),
+        ("seed", seed),
+        ("threads", threads),
+    ):
+        if val is not None:
+            overrides.append(f"{key}={val}")
+    crop_hw = _parse_crop(crop)
+    if crop_hw is not None:
+        overrides.append(f"crop_hw=[{crop_hw[0]}, {crop_hw[1]}]")
+    settings = load_settings(TrainSettings, config, overrides)
+    result = train(settings, resume=resume, console=console)
+    model, ck = load_checkpoint(result.best_checkpoint)
+    onnx_path = export or settings.out_dir / "drm_net.onnx"
+    metrics: dict[str, object] = {
+        "val_auprc": result.val.auprc,
+        "val_best_f1": result.val.best_f1,
+        "val_label": result.val_label,
+        "val_base_rate": result.val.base_rate,
+    }
+    extra: dict[str, object] = {
+        "training": {
+            "corpus": str(settings.corpus),
+            "epochs": ck["epoch"],
+            "steps_per_epoch": settings.steps_per_epoch,
+            "batch_size": settings.batch_size,
+            "crop_hw": settings.crop_hw,
+            "train_frames": result.train_frames,
+            "val_frames": result.val_frames,
+            "reference": settings.reference,
+            "target": settings.target,
+            "seed": settings.seed,
+            "seconds": round(result.seconds, 1),
+        },
+        "sigma": settings.multiview.sigma.model_dump(),
+    }
+    parity = export_model(
+        model,
+        onnx_path,
+        tau_r=result.val.tau_r,
+        metrics=metrics,
+        extra=extra,
+        model_id=settings.model_id,
+        depth_norm_m=settings.depth_norm_m,
+        depth_clip_m=settings.depth_clip_m,
+    )
+    console.print(
+        f"best epoch {ck['epoch']}: val AUPRC {result.val.auprc:.3f}, best F1 {result.val.best_f1:.3f}, "
+        f"tau_R {result.val.tau_r:.3f}; exported {onnx_path} (parity {parity:.1e}) in {result.seconds:.0f} s"
+    )
+
+
+def export_cmd(
+    checkpoint: Annotated[Path, typer.Argument(help="a .pt checkpoint written by glareguard train")],
+    out: Annotated[Path, typer.Option(help="ONNX file to write (metadata goes beside it)")],
+    tau_r: Annotated[float | None, typer.Option(help="override the validation-chosen tau_R")] = None,
+) -> None:
+    """Export a checkpoint to ONNX (concat-free, batch norm folded) and check parity with PyTorch."""
+    from glareguard.training.export import export_model
+    from glareguard.training.train import load_checkpoint
+
+    model, ck = load_checkpoint(checkpoint)
+    val = ck.get("val", {})
+    tau = tau_r if tau_r is not None else float(val.get("tau_r", 0.3))
+    parity = export_model(model, out, tau_r=tau, metrics={f"val_{k}": v for k, v in val.items()})
+    console.print(f"exported {out}: max |ORT - PyTorch| = {parity:.2e}, tau_R {tau:.3f}")
+
+
+@model_app.command("info")
+def info_cmd(
+    model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
+) -> None:
+    """Print {"path", "parameters", "gflops", "tau_r", "metrics"} of a model as JSON (loads it first)."""
+    from services.reliability.estimator import ReliabilityEstimator
+
+    est = ReliabilityEstimator(model, threads=1)
+    est.setup()
+    meta = est.metadata
+    from glareguard.training.arch import count_gflops, count_weights
+
+    info = {
+        "path": str(est.model_path),
+        "model_id": meta.model_id,
+        "parameters": meta.weights if meta.weights is not None else count_weights(meta.in_channels),
+        "parameters_with_bias_and_bn": meta.parameters,
+        "gflops": meta.gflops
+        if meta.gflops is not None
+        else round(count_gflops(meta.in_channels, meta.input_height, meta.input_width), 4),
+        "tau_r": meta.tau_r,
+        "input": [1, meta.in_channels, meta.input_height, meta.input_width],
+        "providers": est.providers,
+        "metrics": meta.metrics,
+    }
+    typer.echo(json.dumps(info, indent=2))
+
+
+@model_app.command("eval")
+def eval_cmd(
+    corpus: Annotated[Path, typer.Argument(help="corpus with splits.json (simulated, with depth_gt/)")],
+    split: Annotated[str, typer.Option(help="split to score")] = "test",
+    model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
+    out: Annotated[Path | None, typer.Option(help="JSON result file")] = None,
+) -> None:
+    """AUPRC and F1 of 1 - R for corrupted pixels on held-out simulated sequences."""
+    from rich.progress import Progress
+
+    from glareguard.training.evaluate import evaluate_sequences
+    from glareguard.training.train import read_splits
+    from services.reliability.estimator import ReliabilityEstimator
+
+    names = read_splits(corpus)[split]
+    paths = [corpus / n for n in names]
+    est = ReliabilityEstimator(model)
+    with Progress(console=console) as progress:
+        task = progress.add_task(f"scoring {split}", total=None)
+        res = evaluate_sequences(est, paths, progress=lambda n: progress.advance(task, n))
+    table = Table(title=f"DRM-Net on {split} ({len(paths)} sequences)")
+    for col in ("AUPRC", "F1 @ tau_R", "tau_R", "best F1", "base rate"):
+        table.add_column(col)
+    table.add_row(*(f"{res[k]:.3f}" for k in ("auprc", "f1_at_tau_r", "tau_r", "best_f1", "base_rate")))
+    console.print(table)
+    console.print(res["definition"])
+    _write_json(out, res)
+
+
+@model_app.command("eval-real")
+def eval_real_cmd(
+    dataset: Annotated[
+        Path, typer.Argument(help="folder laid out like cleargrasp-d435 (depth_ref/, mask/)")
+    ] = Path("../shared/data/real/cleargrasp-d435"),
+    model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
+    out: Annotated[Path | None, typer.Option(help="JSON result file")] = None,
+) -> None:
+    """AUPRC of 1 - R on real D435 frames against a reference depth (positive: |D - D_ref| > 2 cm)."""
+    from glareguard.training.evaluate import evaluate_real
+    from services.reliability.estimator import ReliabilityEstimator
+
+    res = evaluate_real(ReliabilityEstimator(model), dataset)
+    table = Table(title=f"real D435 frames: {dataset}")
+    for col in ("score", "AUPRC"):
+        table.add_column(col)
+    table.add_row("base rate", f"{res['base_rate']:.3f}")
+    table.add_row("5x5 local depth std", f"{res['auprc_local_std']:.3f}")
+    table.add_row("DRM-Net 1 - R", f"{res['auprc_model']:.3f}")
+    table.add_row("oracle transparent mask", f"{res['auprc_mask']:.3f}")
+    console.print(table)
+    console.print(res["definition"])
+    _write_json(out, res)
+
+
+def reliability_cmd(
+    dataset: Annotated[Path, typer.Argument(help="TUM-layout recording (depth.txt, depth/, rgb.txt, rgb/)")],
+    out: Annotated[Path, typer.Option(help="folder for the 16-bit reliability PNGs")],
+    model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
+    threads: Annotated[int, typer.Option(help="ONNX Runtime threads")] = 2,
+) -> None:
+    """Score every depth frame: OUT/<name>.png = round(R x 65535), uint16, at the depth resolution."""
+    from rich.progress import Progress
+
+    from services.reliability.estimator import ReliabilityEstimator
+    from services.reliability.score_dataset import score_dataset
+
+    est = ReliabilityEstimator(model, threads=threads)
+    with Progress(console=console) as progress:
+        task = progress.add_task("reliability", total=None)
+
+        def tick(done: int, total: int) -> None:
+            progress.update(task, completed=done, total=total)
+
+        rep = score_dataset(dataset, out, est, progress=tick)
+    console.print(
+        f"wrote {len(rep.written)} reliability maps to {out} (model {est.model_id}, tau_R {est.tau_r:.2f}): "
+        f"mean R {rep.mean_reliability:.3f}, share below tau_R {rep.low_ratio:.3f}"
+    )
+    for note in rep.notes:
+        console.print(f"[yellow]note:[/] {note}")
+
+
+def stress_cmd(
+    artifacts: Annotated[int, typer.Option(help="artifacts per length")] = 20,
+    stride: Annotated[int, typer.Option(help="multi-view buffer stride in frames")] = 4,
+    speed: Annotated[float, typer.Option(help="robot speed m/s (30 FPS)")] = 0.5,
+    seed: Annotated[int, typer.Option()] = 0,
+    out: Annotated[Path | None, typer.Option(help="JSON result file")] = None,
+) -> None:
+    """Persistent-artifact survival: 5-frame temporal filter vs multi-view reference (paper III.C)."""
+    from glareguard.reference.stress import run_stress
+
+    results = run_stress(artifacts_per_length=artifacts, seed=seed, speed_mps=speed, stride=stride)
+    table = Table(title="artifact survival in the reference depth (share of artifact pixel-frames)")
+    for col in ("artifact frames", "pixel-frames", "temporal filter (5-frame median)", "multi-view"):
+        table.add_column(col)
+    for r in results:
+        table.add_row(
+            str(r.length),
+            str(r.pixel_frames),
+            f"{100 * r.temporal_survival:.1f} %",
+            f"{100 * r.multiview_survival:.2f} %",
+        )
+    console.print(table)
+    console.print(
+        "paper: 45 % of 3-frame artifacts survive a 5-frame temporal filter; multi-view < 1.2 % at 5 frames"
+    )
+    _write_json(
+        out,
+        {
+            "settings": {
+                "artifacts_per_length": artifacts,
+                "stride": stride,
+                "speed_mps": speed,
+                "seed": seed,
+            },
+            "results": [r.__dict__ for r in results],
+        },
+    )
+
+
+def bench_reliability_cmd(
+    out: Annotated[Path, typer.Option(help="JSON result file")],
+    model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
+    runs: Annotated[int, typer.Option(help="timed runs per configuration")] = 200,
+) -> None:
+    """DRM-Net latency at 320x240: ONNX Runtime CPU 1/2 threads (+CUDA if present) and PyTorch eager."""
+    from glareguard.bench.reliability import run_benchmark
+
+    res = run_benchmark(model, runs=runs)
+    table = Table(title=f"DRM-Net inference, input {res['input_shape']}")
+    for col in ("backend", "provider", "threads", "median ms", "p99 ms"):
+        table.add_column(col)
+    for c in res["cases"]:
+        table.add_row(
+            c["backend"], c["provider"], str(c["threads"]), f"{c['median_ms']:.2f}", f"{c['p99_ms']:.2f}"
+        )
+    console.print(table)
+    for s in res["skipped"]:
+        console.print(f"skipped: {s}")
+    _write_json(out, res)
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    """Add the DRM-Net commands to the glareguard CLI."""
+    app.command("train")(train_cmd)
+    app.command("export")(export_cmd)
+    app.command("reliability")(reliability_cmd)
+    app.command("reference-stress")(stress_cmd)
+    app.add_typer(model_app, name="model")
+    bench_app.command("reliability")(bench_reliability_cmd)

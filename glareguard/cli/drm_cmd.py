@@ -109,6 +109,7 @@ def train_cmd(
         model_id=settings.model_id,
         depth_norm_m=settings.depth_norm_m,
         depth_clip_m=settings.depth_clip_m,
+        input_hw=settings.input_hw,
     )
     console.print(
         f"best epoch {ck['epoch']}: val AUPRC {result.val.auprc:.3f}, best F1 {result.val.best_f1:.3f}, "
@@ -128,7 +129,14 @@ def export_cmd(
     model, ck = load_checkpoint(checkpoint)
     val = ck.get("val", {})
     tau = tau_r if tau_r is not None else float(val.get("tau_r", 0.3))
-    parity = export_model(model, out, tau_r=tau, metrics={f"val_{k}": v for k, v in val.items()})
+    hw = ck.get("settings", {}).get("input_hw", (240, 320))
+    parity = export_model(
+        model,
+        out,
+        tau_r=tau,
+        metrics={f"val_{k}": v for k, v in val.items()},
+        input_hw=(int(hw[0]), int(hw[1])),
+    )
     console.print(f"exported {out}: max |ORT - PyTorch| = {parity:.2e}, tau_R {tau:.3f}")
 
 

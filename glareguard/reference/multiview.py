@@ -97,7 +97,9 @@ def local_step(depth_m: F32) -> F32:
 def tolerance(depth_m: F32, step_m: F32, settings: MultiViewSettings) -> F32:
     """Consistency tolerance per pixel for candidates of depth ``depth_m`` (see module docstring)."""
     step = np.minimum(0.5 * step_m, settings.step_cap * depth_m)
-    tol: F32 = (settings.k_sigma * settings.sigma(depth_m) + settings.rel_tol * depth_m + step).astype(np.float32)
+    tol: F32 = (settings.k_sigma * settings.sigma(depth_m) + settings.rel_tol * depth_m + step).astype(
+        np.float32
+    )
     return tol
 
 

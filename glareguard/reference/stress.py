@@ -77,7 +77,12 @@ def render_depth(T_world_camera: F64, intrinsics: Intrinsics = STRESS_INTRINSICS
 
 
 def clean_sequence(
-    frames: int, seed: int, speed_mps: float = 0.5, fps: float = 30.0, sigma: SigmaModel | None = None
+    frames: int,
+    seed: int,
+    speed_mps: float = 0.5,
+    fps: float = 30.0,
+    sigma: SigmaModel | None = None,
+    intrinsics: Intrinsics = STRESS_INTRINSICS,
 ) -> tuple[list[F32], list[F64]]:
     """Noisy-but-glare-free depth maps and poses of one drive through the stress room."""
     rng = np.random.default_rng(seed)
@@ -90,7 +95,7 @@ def clean_sequence(
         t = i / fps
         yaw = 0.15 * np.sin(0.8 * t + phase)
         T = camera_pose(x0 + speed_mps * t, y0 + 0.2 * np.sin(0.5 * t + phase), yaw)
-        d = render_depth(T)
+        d = render_depth(T, intrinsics)
         noisy = d + rng.standard_normal(d.shape).astype(np.float32) * sig(d)
         depths.append(np.where((d > 0.17) & (d < 10.0), noisy, 0.0).astype(np.float32))
         poses.append(T)

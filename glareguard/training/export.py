@@ -88,6 +88,7 @@ def export_model(
     model_id: str = "drm_net",
     depth_norm_m: float = 5.0,
     depth_clip_m: float = 10.0,
+    input_hw: tuple[int, int] = (INPUT_HEIGHT, INPUT_WIDTH),
 ) -> float:
     """Export ``model`` to ``path`` with its ``.json`` metadata; returns the ORT-vs-PyTorch parity.
 
@@ -97,19 +98,21 @@ def export_model(
     from glareguard.training.model import parameter_count
     from services.reliability.model_file import ModelMetadata, write_metadata
 
-    export_onnx(model, path)
+    export_onnx(model, path, input_hw[0], input_hw[1])
     parity = parity_max_abs_diff(model, path)
     if not parity < 1e-4:
         raise ModelError(f"exported {path} differs from PyTorch by {parity:.2e} (>= 1e-4)")
     meta = ModelMetadata(
         model_id=model_id,
         in_channels=model.in_channels,
+        input_height=input_hw[0],
+        input_width=input_hw[1],
         depth_norm_m=depth_norm_m,
         depth_clip_m=depth_clip_m,
         tau_r=float(min(max(tau_r, 0.0), 1.0)),
         weights=count_weights(model.in_channels),
         parameters=parameter_count(model),
-        gflops=round(count_gflops(model.in_channels), 4),
+        gflops=round(count_gflops(model.in_channels, input_hw[0], input_hw[1]), 4),
         metrics=dict(metrics or {}),
         **(extra or {}),
     )

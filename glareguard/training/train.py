@@ -64,6 +64,7 @@ class TrainSettings(BaseModel):
     lr_min: float = 1e-5
     weight_decay: float = 1e-4
     betas: tuple[float, float] = (0.9, 0.999)
+    input_hw: tuple[int, int] = (240, 320)  # network input (the cache resolution), multiples of 16
     crop_hw: tuple[int, int] | None = None  # e.g. (128, 160): random crops, multiples of 16
     max_train_frames: int | None = Field(default=None, ge=1, description="frames per training sequence")
     max_val_frames: int = Field(default=200, ge=1)
@@ -114,6 +115,8 @@ def prepare_cache(
             build_cache(
                 seq,
                 cache_dir / tag,
+                height=settings.input_hw[0],
+                width=settings.input_hw[1],
                 reference=settings.reference,
                 target=settings.target,
                 multiview=settings.multiview,
@@ -129,6 +132,8 @@ def model_metadata(settings: TrainSettings) -> ModelMetadata:
     return ModelMetadata(
         model_id=settings.model_id,
         in_channels=settings.in_channels,
+        input_height=settings.input_hw[0],
+        input_width=settings.input_hw[1],
         depth_norm_m=settings.depth_norm_m,
         depth_clip_m=settings.depth_clip_m,
     )
@@ -274,8 +279,13 @@ def train(settings: TrainSettings, resume: bool = False, console: Any = None) ->
     """Train DRM-Net as configured; writes ``last.pt``, ``best.pt`` and ``history.json`` to out_dir."""
     torch.set_num_threads(settings.threads)
     seed_everything(settings.seed)
-    if settings.crop_hw is not None and (settings.crop_hw[0] % 16 or settings.crop_hw[1] % 16):
-        raise ConfigError(f"crop_hw {settings.crop_hw} must be multiples of 16")
+    for name, hw in (("input_hw", settings.input_hw), ("crop_hw", settings.crop_hw)):
+        if hw is not None and (hw[0] % 16 or hw[1] % 16 or min(hw) <= 0):
+            raise ConfigError(f"{name} {hw} must be positive multiples of 16")
+    if settings.crop_hw is not None and (
+        settings.crop_hw[0] > settings.input_hw[0] or settings.crop_hw[1] > settings.input_hw[1]
+    ):
+        raise ConfigError(f"crop_hw {settings.crop_hw} is larger than input_hw {settings.input_hw}")
     splits = read_splits(settings.corpus)
     device = pick_device(settings.device)
     meta = model_metadata(settings)

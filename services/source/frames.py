@@ -1,0 +1,184 @@
+"""Frame providers of the source service: the simulator, a TUM-layout recording, a live RealSense.
+
+Each provider has ``intrinsics`` and ``next()`` returning a ``SourceFrame`` (or None at the end) and,
+for recordings, the recording time of the frame so the node can pace in real time.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from glareguard.camera import Intrinsics
+from glareguard.errors import ServiceError
+from services.source.settings import (
+    RealSenseSettings,
+    RecordingSourceSettings,
+    SimSourceSettings,
+    SourceSettings,
+)
+
+log = logging.getLogger("glareguard.source")
+
+
+@dataclass(frozen=True)
+class SourceFrame:
+    depth_m: npt.NDArray[np.float32]
+    T_world_camera: npt.NDArray[np.float64]
+    rgb: npt.NDArray[np.uint8] | None = None
+    media_time_s: float | None = None  # recording timestamp (pacing); None: pace at rate_hz
+
+
+class FrameProvider(Protocol):
+    intrinsics: Intrinsics
+
+    def next(self) -> SourceFrame | None: ...
+    def close(self) -> None: ...
+
+
+def mount_pose(height_m: float, pitch_deg: float) -> npt.NDArray[np.float64]:
+    """Camera on a robot at the world origin looking along +x, ``pitch_deg`` < 0 tilting down."""
+    from glareguard.sim import camera_pose
+
+    return camera_pose(0.0, 0.0, 0.0, height_m, pitch_deg)
+
+
+class SimProvider:
+    """Simulated D435 frames along a collision-free trajectory (pre-rendered, replayed back and forth)."""
+
+    def __init__(self, cfg: SimSourceSettings, rate_hz: float) -> None:
+        from glareguard.camera import D435_848x480
+        from glareguard.sim import Simulator, make_scene
+        from glareguard.sim.trajectory import make_trajectory
+
+        scene = make_scene(cfg.scene, cfg.seed)
+        self.sim = Simulator(
+            scene,
+            cfg.glare,
+            D435_848x480,
+            seed=cfg.seed,
+            camera_height_m=cfg.camera_height_m,
+            camera_pitch_deg=cfg.camera_pitch_deg,
+        )
+        self.intrinsics = D435_848x480
+        n = cfg.prerender_frames if cfg.prerender_frames > 0 else 100_000
+        self.trajectory = make_trajectory(scene, n, seed=cfg.seed, fps=rate_hz, speed_m_s=cfg.speed_m_s)
+        self._i = 0
+        self._cache: list[SourceFrame] = []
+        if cfg.prerender_frames > 0:
+            log.info("pre-rendering %d frames of %s at %s", n, cfg.scene, cfg.glare)
+            self._cache = [self._render(i) for i in range(n)]
+            log.info("pre-rendering done")
+
+    def _render(self, i: int) -> SourceFrame:
+        x, y, yaw = (float(v) for v in self.trajectory.poses[i])
+        f = self.sim.render(self.sim.camera_pose(x, y, yaw))
+        return SourceFrame(depth_m=f.depth_m, T_world_camera=f.T_world_camera, rgb=f.rgb)
+
+    def next(self) -> SourceFrame | None:
+        i = self._i
+        self._i += 1
+        if not self._cache:
+            return self._render(i % len(self.trajectory))
+        n = len(self._cache)
+        period = max(2 * n - 2, 1)  # ping-pong keeps the motion continuous
+        k = i % period
+        return self._cache[k if k < n else period - k]
+
+    def close(self) -> None:
+        self._cache.clear()
+
+
+class RecordingProvider:
+    """Frames of a TUM-layout recording (``glareguard.recording``); a fixed mount pose when it has none."""
+
+    def __init__(self, cfg: RecordingSourceSettings) -> None:
+        from glareguard.recording import read_recording
+
+        if cfg.path is None:
+            raise ServiceError("source kind 'recording' needs recording.path (a TUM-layout folder)")
+        self.rec = read_recording(cfg.path)
+        self.intrinsics = self.rec.intrinsics
+        self.loop = cfg.loop
+        self._mount = mount_pose(cfg.camera_height_m, cfg.camera_pitch_deg)
+        if not getattr(self.rec, "has_poses", False):
+            log.warning("recording %s has no groundtruth poses: using the fixed mount pose", cfg.path)
+        self._i = 0
+        self._offset_s = 0.0
+        self._span_s = 0.0
+
+    def next(self) -> SourceFrame | None:
+        n = len(self.rec)
+        if self._i >= n:
+            if not self.loop:
+                return None
+            ts = self.rec.timestamps
+            step = float(np.median(np.diff(ts))) if n > 1 else 1.0
+            self._offset_s += float(ts[-1] - ts[0]) + step
+            self._i = 0
+        f = self.rec.frame(self._i)
+        self._i += 1
+        pose = f.T_world_camera if f.T_world_camera is not None else self._mount
+        return SourceFrame(
+            depth_m=f.depth_m, T_world_camera=pose, rgb=f.rgb, media_time_s=f.timestamp + self._offset_s
+        )
+
+    def close(self) -> None:
+        pass
+
+
+class RealSenseProvider:
+    """A live D435 through pyrealsense2 (the ``realsense`` extra), depth aligned to colour."""
+
+    def __init__(self, cfg: RealSenseSettings) -> None:
+        try:
+            import pyrealsense2 as rs
+        except ImportError as exc:
+            raise ServiceError(
+                "source kind 'realsense' needs pyrealsense2: pip install 'glareguard[realsense]'"
+            ) from exc
+        self._rs: Any = rs
+        ctx = rs.context()
+        if len(ctx.query_devices()) == 0:
+            raise ServiceError("no RealSense camera found (is it plugged in and visible to this user?)")
+        config = rs.config()
+        if cfg.serial:
+            config.enable_device(cfg.serial)
+        config.enable_stream(rs.stream.depth, cfg.width, cfg.height, rs.format.z16, cfg.fps)
+        config.enable_stream(rs.stream.color, cfg.width, cfg.height, rs.format.rgb8, cfg.fps)
+        self._pipe = rs.pipeline()
+        try:
+            profile = self._pipe.start(config)
+        except RuntimeError as exc:
+            raise ServiceError(f"cannot start the RealSense pipeline: {exc}") from exc
+        self._align = rs.align(rs.stream.color)
+        scale = 1.0 / profile.get_device().first_depth_sensor().get_depth_scale()
+        vp = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
+        self.intrinsics = Intrinsics(
+            width=vp.width, height=vp.height, fx=vp.fx, fy=vp.fy, cx=vp.ppx, cy=vp.ppy, depth_scale=scale
+        )
+        self._pose = mount_pose(cfg.camera_height_m, cfg.camera_pitch_deg)
+
+    def next(self) -> SourceFrame | None:
+        frames = self._align.process(self._pipe.wait_for_frames(5000))
+        depth = (
+            np.asanyarray(frames.get_depth_frame().get_data()).astype(np.float32)
+            / self.intrinsics.depth_scale
+        )
+        rgb = np.asanyarray(frames.get_color_frame().get_data()).astype(np.uint8)
+        return SourceFrame(depth_m=depth.astype(np.float32), T_world_camera=self._pose, rgb=rgb)
+
+    def close(self) -> None:
+        self._pipe.stop()
+
+
+def make_provider(settings: SourceSettings) -> FrameProvider:
+    if settings.kind == "sim":
+        return SimProvider(settings.sim, settings.rate_hz)
+    if settings.kind == "recording":
+        return RecordingProvider(settings.recording)
+    return RealSenseProvider(settings.realsense)

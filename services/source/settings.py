@@ -1,0 +1,70 @@
+"""Source service settings: where frames come from and how fast they are published."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from glareguard.bus.settings import BusSettings
+from schemas.codec import DEFAULT_MAX_BYTES
+from schemas.messages import ROBOT_ID_PATTERN
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class SimSourceSettings(_Section):
+    scene: Literal["corridor", "glass", "window"] = "corridor"
+    glare: Literal["L0", "L1", "L2"] = "L2"
+    seed: int = Field(default=0, ge=0)
+    prerender_frames: int = Field(
+        default=60,
+        ge=0,
+        description=(
+            "render this many frames of the trajectory at start-up and replay them forwards and backwards "
+            "(the ray-cast simulator renders ~15 frames/s on 2 cores, below 30 FPS); 0 renders live"
+        ),
+    )
+    speed_m_s: float = Field(default=0.5, gt=0)
+    camera_height_m: float = Field(default=0.3, gt=0)
+    camera_pitch_deg: float = -10.0
+
+
+class RecordingSourceSettings(_Section):
+    path: Path | None = Field(default=None, description="TUM-layout recording folder")
+    realtime: bool = Field(
+        default=True, description="pace by the recording's timestamps; false: as fast as possible"
+    )
+    loop: bool = Field(default=False, description="start again at the end")
+    camera_height_m: float = Field(
+        default=0.3, gt=0, description="mount pose used when it has no groundtruth"
+    )
+    camera_pitch_deg: float = -10.0
+
+
+class RealSenseSettings(_Section):
+    width: int = 848
+    height: int = 480
+    fps: int = 30
+    serial: str | None = None
+    camera_height_m: float = Field(default=0.3, gt=0, description="fixed mount pose (no odometry input)")
+    camera_pitch_deg: float = -10.0
+
+
+class SourceSettings(_Section):
+    robot_id: str = Field(default="robot", pattern=ROBOT_ID_PATTERN)
+    bus: BusSettings = Field(default_factory=BusSettings)
+    kind: Literal["sim", "recording", "realsense"] = "sim"
+    rate_hz: float = Field(
+        default=30.0, gt=0, description="publishing rate for sim (recordings: see realtime)"
+    )
+    max_frames: int | None = Field(default=None, ge=1, description="stop after this many frames")
+    include_rgb: bool = True
+    sim: SimSourceSettings = Field(default_factory=SimSourceSettings)
+    recording: RecordingSourceSettings = Field(default_factory=RecordingSourceSettings)
+    realsense: RealSenseSettings = Field(default_factory=RealSenseSettings)
+    heartbeat_period_s: float = Field(default=0.5, gt=0)
+    max_message_bytes: int = Field(default=DEFAULT_MAX_BYTES, gt=0)

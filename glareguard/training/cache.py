@@ -42,28 +42,12 @@ TargetKind = Literal["soft", "binary"]
 CACHE_VERSION = 1
 
 
-def corrupted_label(
-    depth_m: F32, depth_gt_m: F32, sigma: SigmaModel | None = None, k: float = 3.0, abs_tol_m: float = 0.05
-) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
-    """Evaluation label from clean depth: (corrupted, defined).
+def corrupted_label(depth_m: F32, depth_gt_m: F32) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """Evaluation label from clean depth: ``(corrupted, evaluable)``, as ``glareguard.metrics`` defines it
+    (evaluable: clean depth in [0.17, 10] m; corrupted: a hole or |D - D_gt| > max(5 cm, 5 % D_gt))."""
+    from glareguard.metrics import corrupted_mask
 
-    Defined where the clean depth is valid. Corrupted where the measurement is a hole or deviates from
-    the clean depth by more than max(k * sigma(d_gt), abs_tol_m). Used only when ``glareguard.metrics``
-    provides no ``corrupted_mask``.
-    """
-    try:
-        from glareguard import metrics
-
-        fn = getattr(metrics, "corrupted_mask", None)
-    except ImportError:
-        fn = None
-    defined = depth_gt_m > 0
-    if fn is not None:
-        return np.asarray(fn(depth_m, depth_gt_m), dtype=bool) & defined, defined
-    sig = (sigma or SigmaModel())(depth_gt_m)
-    tol = np.maximum(k * sig, abs_tol_m)
-    corrupted = defined & ((depth_m <= 0) | (np.abs(depth_m - depth_gt_m) > tol))
-    return corrupted, defined
+    return corrupted_mask(depth_m, depth_gt_m)
 
 
 @dataclass(frozen=True)
@@ -151,7 +135,7 @@ def build_cache(
         corrupt = np.zeros((n, height, width), dtype=np.uint8)
         defined = np.zeros((n, height, width), dtype=np.uint8)
         for i, gt in enumerate(seq.depth_gt_m):
-            c, m = corrupted_label(depth[i], resize_nearest(gt, height, width).astype(np.float32), sig)
+            c, m = corrupted_label(depth[i], resize_nearest(gt, height, width).astype(np.float32))
             corrupt[i], defined[i] = c, m
         np.save(out / "corrupt.npy", corrupt)
         np.save(out / "eval_mask.npy", defined)

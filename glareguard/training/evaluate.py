@@ -73,8 +73,9 @@ def evaluate_sequences(
         "pixels": sc.pixels,
         "sequences": per_seq,
         "definition": (
-            "AUPRC/F1 of 1-R for corrupted pixels (hole or |D - D_gt| > max(3 sigma(D_gt), 5 cm)) over pixels "
-            "with valid clean depth, native resolution, every 2nd pixel"
+            "AUPRC/F1 of 1-R for corrupted pixels (glareguard.metrics.corrupted_mask: hole, or "
+            "|D - D_gt| > max(5 cm, 5 % D_gt)) over pixels with clean depth in [0.17, 10] m, native "
+            "resolution, every 2nd pixel"
         ),
     }
 

@@ -146,12 +146,14 @@ def rgf_frame_kernel(
                 trace_ray(cam_r, cam_c, r, c, False, flags, RAY_FREE)
             elif f & TARGET_CLIP:
                 trace_ray(cam_r, cam_c, r, c, True, flags, RAY_FREE)
-    for key in far_end:
+    for key64 in far_end:
+        key = int(key64)
         trace_ray(
             cam_r, cam_c, key // KEY_BASE - KEY_OFFSET, key % KEY_BASE - KEY_OFFSET, False, flags, RAY_FREE
         )
-    for key in far_clip:
-        if key not in far_end:
+    for key64 in far_clip:
+        key = int(key64)
+        if key64 not in far_end:
             trace_ray(
                 cam_r, cam_c, key // KEY_BASE - KEY_OFFSET, key % KEY_BASE - KEY_OFFSET, True, flags, RAY_FREE
             )

@@ -1,10 +1,11 @@
 """Spatial median baseline: a k x k median of depth that ignores holes, then validity gating.
 
 Output pixel = median of the non-zero depths in its k x k window (k = 5), provided at least
-``min_valid_fraction`` of the window (default half: 13 of 25) holds a measurement; otherwise 0 (hole).
+``min_valid_fraction`` of the window (default half: 13 of 25; of the in-image part of the window at
+the border) holds a measurement; otherwise 0 (hole).
 Ignoring zeros keeps hole borders from being eroded towards 0; the majority rule keeps the filter from
 inventing depth inside large holes (a plain median with zeros counted would return 0 there as well).
-Even counts take the mean of the two middle values. The window is clipped at the image border.
+Even counts take the mean of the two middle values.
 """
 
 from __future__ import annotations
@@ -19,15 +20,20 @@ F32 = npt.NDArray[np.float32]
 
 
 @numba.njit(cache=True, nogil=True)
-def _median_kernel(depth: F32, k: int, min_valid: int, out: F32) -> None:
+def _median_kernel(depth: F32, k: int, min_valid_fraction: float, out: F32) -> None:
     h, w = depth.shape
     rad = k // 2
     buf = np.empty(k * k, np.float32)
     for v in range(h):
+        v0 = max(v - rad, 0)
+        v1 = min(v + rad + 1, h)
         for u in range(w):
+            u0 = max(u - rad, 0)
+            u1 = min(u + rad + 1, w)
+            min_valid = max(1, math.ceil(min_valid_fraction * (v1 - v0) * (u1 - u0) - 1e-9))
             n = 0
-            for vv in range(max(v - rad, 0), min(v + rad + 1, h)):
-                for uu in range(max(u - rad, 0), min(u + rad + 1, w)):
+            for vv in range(v0, v1):
+                for uu in range(u0, u1):
                     d = depth[vv, uu]
                     if d > 0.0:
                         # insertion sort into buf[0:n]
@@ -37,7 +43,7 @@ def _median_kernel(depth: F32, k: int, min_valid: int, out: F32) -> None:
                             j -= 1
                         buf[j] = d
                         n += 1
-            if n < min_valid or n == 0:
+            if n < min_valid:
                 out[v, u] = 0.0
             elif n % 2 == 1:
                 out[v, u] = buf[n // 2]
@@ -49,7 +55,6 @@ def median_filter_depth(depth_m: F32, kernel: int = 5, min_valid_fraction: float
     """float32 (H, W) hole-aware median of ``depth_m`` (float32 (H, W), 0 = hole)."""
     if kernel < 1 or kernel % 2 == 0:
         raise ValueError("kernel must be a positive odd number")
-    min_valid = max(1, math.ceil(min_valid_fraction * kernel * kernel - 1e-9))
     out = np.empty_like(depth_m, dtype=np.float32)
-    _median_kernel(np.ascontiguousarray(depth_m, np.float32), kernel, min_valid, out)
+    _median_kernel(np.ascontiguousarray(depth_m, np.float32), kernel, min_valid_fraction, out)
     return out

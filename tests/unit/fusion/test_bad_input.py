@@ -125,7 +125,7 @@ def test_bad_pose(method: str, pose: Any, message: str) -> None:
 
 
 def _rel(kind: str) -> Any:
-    r = np.full(TINY.shape, 0.9, np.float32)
+    r: Any = np.full(TINY.shape, 0.9, np.float32)
     if kind == "above":
         r[2, 2] = 1.5
     elif kind == "below":

@@ -26,4 +26,4 @@ def test_monotone_and_shape_preserved() -> None:
 
 def test_wrong_dtype_rejected() -> None:
     with pytest.raises(InputError, match="uint8"):
-        costs_to_occupancy_grid(np.zeros(3, np.int32))  # type: ignore[arg-type]
+        costs_to_occupancy_grid(np.zeros(3, np.int32))

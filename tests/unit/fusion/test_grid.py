@@ -53,7 +53,7 @@ def test_engine_window_shift_keeps_obstacle_world_position(backend: str) -> None
     assert moved.origin_xy_m == pytest.approx((-2.0, -3.0))
     assert moved.state[30, 40] == 1
     assert moved.occupancy_prob[30, 40] == snap.occupancy_prob[30, 50]
-    ox, oy = moved.origin_xy_m
+    ox, _ = moved.origin_xy_m
     assert ox + 40 * moved.resolution_m == pytest.approx(2.0)
     assert np.all(moved.state[:, 50:] == -1)  # newly exposed columns are unknown
     assert np.all(moved.occupancy_prob[:, 50:] == np.float32(0.5))

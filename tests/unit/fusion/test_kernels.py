@@ -33,7 +33,9 @@ def _frames(seed: int, n: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]
         depth[rng.random(TINY.shape) < 0.2] = 0.0
         rel = rng.random(TINY.shape).astype(np.float32)
         rel[rng.random(TINY.shape) < 0.1] = 0.3  # exactly at the gate
-        pose = _pitched(0.3 * i + 0.01, -0.17 * i, rng.uniform(0.2, 1.5), rng.uniform(-3, 3), rng.uniform(-0.5, 0.2))
+        pose = _pitched(
+            0.3 * i + 0.01, -0.17 * i, rng.uniform(0.2, 1.5), rng.uniform(-3, 3), rng.uniform(-0.5, 0.2)
+        )
         out.append((depth, rel, pose))
     return out
 

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 import websockets
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from websockets.typing import Subprotocol
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory  # type: ignore[import-untyped]
 
 from glareguard.errors import InputError
 from glareguard.interop.foxglove_view import COSTMAP_TOPIC, RELIABILITY_TOPIC, STATUS_TOPIC, FoxgloveView
@@ -57,7 +58,9 @@ def test_client_receives_live_grids_and_reliability() -> None:
     rel = np.linspace(0.0, 1.0, 12, dtype=np.float32).reshape(3, 4)
 
     async def scenario(view: FoxgloveView) -> None:
-        async with websockets.connect(f"ws://127.0.0.1:{view.port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+        async with websockets.connect(
+            f"ws://127.0.0.1:{view.port}", subprotocols=[Subprotocol("foxglove.sdk.v1")]
+        ) as ws:
             channels = await _advertised(ws)
             grid_cls = _message_class(channels[COSTMAP_TOPIC])
             image_cls = _message_class(channels[RELIABILITY_TOPIC])
@@ -127,7 +130,7 @@ def test_bad_inputs(tmp_path: Path) -> None:
         FoxgloveView(serve=False)
     with FoxgloveView(serve=False, mcap_path=tmp_path / "x.mcap") as view:
         with pytest.raises(InputError):
-            view.log_costmap(np.zeros((2, 3), np.int16), 0.1, (0.0, 0.0), stamp_ns=5)  # type: ignore[arg-type]
+            view.log_costmap(np.zeros((2, 3), np.int16), 0.1, (0.0, 0.0), stamp_ns=5)
         with pytest.raises(InputError):
             view.log_reliability(np.full((2, 2), 1.5, np.float32), stamp_ns=6)
         with pytest.raises(InputError):

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 import websockets
-from websockets.typing import Subprotocol
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory  # type: ignore[import-untyped]
+from websockets.typing import Subprotocol
 
 from glareguard.errors import InputError
 from glareguard.interop.foxglove_view import COSTMAP_TOPIC, RELIABILITY_TOPIC, STATUS_TOPIC, FoxgloveView

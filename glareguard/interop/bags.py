@@ -6,7 +6,7 @@ depth camera and ``tf2_msgs/TFMessage`` on ``/tf`` and ``/tf_static``. Each dept
 with the colour frame nearest in header time (within ``sync_tolerance_s``) and gets the pose
 ``T_world_camera`` of its header frame from the TF tree at that time (interpolated between TF
 samples). The output is the TUM RGB-D layout of design.md section 2 (depth PNGs in millimetres,
-``depth_scale`` 1000).
+``depth_scale`` 1000), written by ``glareguard.recording.write_recording`` (atomically).
 
 Reading uses the ``rosbags`` package (pure Python, deserialises with the definitions stored in the
 bag) and, for MCAP files without ``metadata.yaml``, the ``mcap`` package.
@@ -23,7 +23,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from glareguard.camera import Intrinsics
 from glareguard.errors import RecordingError
+from glareguard.recording import RecordingFrame, write_recording
 
 DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1")
 COLOR_ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8")
@@ -202,27 +204,6 @@ def _quat_to_matrix(q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
         ]
     )
-
-
-def matrix_to_quat(rot: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """Rotation matrix -> unit quaternion (x, y, z, w) with w >= 0."""
-    m = rot
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    out = np.asarray(q, dtype=np.float64)
-    out /= np.linalg.norm(out)
-    return -out if out[3] < 0 else out
 
 
 def _slerp(q0: npt.NDArray[np.float64], q1: npt.NDArray[np.float64], a: float) -> npt.NDArray[np.float64]:
@@ -458,7 +439,7 @@ def plan_import(
     tol_ns = int(sync_tolerance_s * 1e9)
     pairs: list[tuple[int, int]] = []
     worst = 0
-    for ds in sorted(depth_stamps):
+    for ds in sorted(set(depth_stamps)):  # a repeated stamp is one frame
         i = bisect.bisect_left(color_sorted, ds)
         near = [color_sorted[j] for j in (i - 1, i) if 0 <= j < len(color_sorted)]
         best = min(near, key=lambda c: abs(c - ds))
@@ -518,57 +499,28 @@ def iter_frames(reader: BagReader, plan: BagPlan) -> Iterator[BagFrame]:
 # --- writing -------------------------------------------------------------------------------------
 
 
-def camera_yaml(camera: CameraModel, depth_scale: float = 1000.0) -> dict[str, Any]:
-    """camera.yaml in ROS camera_info keys plus ``depth_scale`` (units per metre)."""
-    return {
-        "camera_name": camera.frame_id,
-        "image_width": camera.width,
-        "image_height": camera.height,
-        "camera_matrix": {"rows": 3, "cols": 3, "data": list(camera.k)},
-        "distortion_model": camera.distortion_model or "plumb_bob",
-        "distortion_coefficients": {"rows": 1, "cols": len(camera.d), "data": list(camera.d)},
-        "depth_scale": depth_scale,
-    }
+def intrinsics_of(camera: CameraModel) -> Intrinsics:
+    """Pinhole intrinsics of the bag's depth CameraInfo; depth PNGs are written in millimetres."""
+    k = camera.k
+    try:
+        return Intrinsics(
+            width=camera.width, height=camera.height, fx=k[0], fy=k[4], cx=k[2], cy=k[5], depth_scale=1000.0
+        )
+    except ValueError as exc:
+        raise RecordingError(
+            f"CameraInfo of frame {camera.frame_id!r} is not a valid pinhole camera: {exc}"
+        ) from exc
 
 
-def write_tum_recording(out: Path, camera: CameraModel, frames: Iterator[BagFrame]) -> int:
-    """Write frames in the TUM RGB-D layout of design.md; returns the number of frames.
-
-    This is the one place that knows the layout, so it can be swapped for ``glareguard.recording``'s
-    writer without touching the reading side.
-    """
-    import yaml
-    from PIL import Image
-
-    if out.exists() and any(out.iterdir()):
-        raise RecordingError(f"output directory {out} exists and is not empty")
-    (out / "rgb").mkdir(parents=True, exist_ok=True)
-    (out / "depth").mkdir(exist_ok=True)
-    rgb_lines, depth_lines, gt_lines = (
-        ["# timestamp filename"],
-        ["# timestamp filename"],
-        ["# timestamp tx ty tz qx qy qz qw"],
-    )
-    n = 0
-    for frame in frames:
-        name = f"{n:06d}.png"
-        ts = f"{frame.stamp_ns / 1e9:.6f}"
-        Image.fromarray(frame.rgb, mode="RGB").save(out / "rgb" / name)
-        mm = np.round(frame.depth_m * 1000.0)
-        mm = np.where(mm > 65535, 0, mm).astype(np.uint16)  # beyond the PNG range: no measurement
-        Image.fromarray(mm).save(out / "depth" / name)
-        rgb_lines.append(f"{ts} rgb/{name}")
-        depth_lines.append(f"{ts} depth/{name}")
-        tx, ty, tz = frame.T_world_camera[:3, 3]
-        qx, qy, qz, qw = matrix_to_quat(frame.T_world_camera[:3, :3])
-        gt_lines.append(f"{ts} {tx:.6f} {ty:.6f} {tz:.6f} {qx:.9f} {qy:.9f} {qz:.9f} {qw:.9f}")
-        n += 1
-    if n == 0:
-        raise RecordingError("no frames to write")
-    for fname, lines in (("rgb.txt", rgb_lines), ("depth.txt", depth_lines), ("groundtruth.txt", gt_lines)):
-        (out / fname).write_text("\n".join(lines) + "\n", encoding="utf-8")
-    (out / "camera.yaml").write_text(yaml.safe_dump(camera_yaml(camera), sort_keys=False), encoding="utf-8")
-    return n
+def recording_frames(reader: BagReader, plan: BagPlan) -> Iterator[RecordingFrame]:
+    """The bag as ``glareguard.recording`` frames (timestamps in seconds), e.g. for a replaying source."""
+    for frame in iter_frames(reader, plan):
+        yield RecordingFrame(
+            timestamp=frame.stamp_ns / 1e9,
+            rgb=frame.rgb,
+            depth_m=frame.depth_m,
+            T_world_camera=frame.T_world_camera,
+        )
 
 
 @dataclass(frozen=True)
@@ -610,14 +562,27 @@ def import_bag(
         tf_tolerance_s,
     )
     total = len(plan.pairs)
+    info = {
+        "source": str(Path(bag).resolve()),
+        "topics": {
+            "depth": plan.topics.depth,
+            "color": plan.topics.color,
+            "camera_info": plan.topics.camera_info,
+        },
+        "world_frame": plan.world_frame,
+        "camera_frame": plan.camera.frame_id,
+        "distortion_model": plan.camera.distortion_model,
+        "distortion_coefficients": list(plan.camera.d),
+    }
 
-    def counted() -> Iterator[BagFrame]:
-        for i, frame in enumerate(iter_frames(reader, plan), start=1):
-            yield frame
-            if on_frame is not None:
-                on_frame(i, total)
+    def progress(i: int) -> None:
+        if on_frame is not None:
+            on_frame(i + 1, total)
 
-    n = write_tum_recording(Path(out), plan.camera, counted())
+    write_recording(
+        Path(out), intrinsics_of(plan.camera), recording_frames(reader, plan), info=info, progress=progress
+    )
+    n = total
     return ImportSummary(
         Path(out),
         n,

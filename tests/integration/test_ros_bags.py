@@ -131,19 +131,20 @@ def test_bad_paths_and_topics(tmp_path: Path) -> None:
 
 
 def test_bag_replays_through_fusion_to_a_ros_costmap(tmp_path: Path) -> None:
-    """The bag's frames -> CostmapEngine -> OccupancyGrid CDR: the wall at x = 2 m is lethal."""
-    from glareguard.camera import Intrinsics
+    """Bag -> import -> recording reader -> CostmapEngine -> OccupancyGrid CDR: the wall is lethal."""
+    from glareguard.recording import read_recording
     from glareguard.ros import messages as m
     from services.fusion.engine import CostmapEngine
     from services.fusion.settings import FusionSettings
 
     bag = f.write_bag(tmp_path / "bag", storage="mcap", frames=8)
-    reader, plan = plan_import(bag)
-    k = plan.camera.k
-    intr = Intrinsics(width=plan.camera.width, height=plan.camera.height, fx=k[0], fy=k[4], cx=k[2], cy=k[5])
-    engine = CostmapEngine(FusionSettings(), intr, method="validity_gating", backend="numpy")
+    import_bag(bag, tmp_path / "rec")
+    rec = read_recording(tmp_path / "rec")
+    assert len(rec) == 8 and rec.has_poses
+    engine = CostmapEngine(FusionSettings(), rec.intrinsics, method="validity_gating", backend="numpy")
     snap = None
-    for frame in iter_frames(reader, plan):
+    for frame in rec:
+        assert frame.T_world_camera is not None
         snap = engine.update(frame.depth_m, frame.T_world_camera)
     assert snap is not None and snap.frame_index == 8
     grid = m.decode_occupancy_grid(
@@ -157,6 +158,6 @@ def test_bag_replays_through_fusion_to_a_ros_costmap(tmp_path: Path) -> None:
     def cell(x: float, y: float) -> int:
         return int(grid.data[int((y - oy) / res), int((x - ox) / res)])
 
-    assert cell(WALL := f.WALL_X_M + 0.01, 0.0) == 100, WALL  # lethal wall cell
+    assert cell(f.WALL_X_M + 0.01, 0.0) == 100  # lethal wall cell
     assert cell(1.2, 0.0) == 0  # floor between camera and wall, beyond the 0.55 m inflation: free
     assert cell(-3.0, 0.0) == -1  # behind the camera: never seen

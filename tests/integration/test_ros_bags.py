@@ -10,7 +10,7 @@ import yaml
 from PIL import Image
 
 from glareguard.errors import RecordingError
-from glareguard.interop.bags import BagReader, import_bag, iter_frames, plan_import
+from glareguard.interop.bags import BagReader, import_bag, plan_import
 from tests.integration import _rosbag_factory as f
 
 

@@ -1,0 +1,15 @@
+# Fusion service: RGF costmap (Table II defaults). `glareguard service fusion --config deploy/fusion.yaml`
+robot_id: robot
+bus:
+  config_file: zenoh.json5
+  mode: peer
+  listen: ["tcp/127.0.0.1:0"]
+  connect: ["tcp/127.0.0.1:7447"]
+method: drm_rgf
+backend: numba
+join_wait_s: 0.15            # how long a frame waits for its reliability map
+reliability_timeout_s: 1.0   # then: validity gating + slow-down, until maps return
+fusion:
+  rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3}
+  hysteresis: {t_on: 0.7, t_off: 0.5}
+  grid: {size_m: 12.0, resolution_m: 0.05}

@@ -1,0 +1,240 @@
+"""Start the four services as separate processes on this host, watch them, stop them cleanly.
+
+The supervisor process holds the Zenoh router (listening on ``router``, tcp/127.0.0.1:7447 by default,
+so outside clients can connect); every service is a peer that connects to it and listens on a free
+loopback port for direct links. Services run in their own process groups: Ctrl-C reaches only the
+supervisor, which stops them in order (SIGTERM, then SIGKILL after ``grace_s``).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from glareguard.bus.settings import BusSettings
+from glareguard.errors import ServiceError
+from schemas import codec, keys
+from schemas.messages import Costmap, Heartbeat
+
+START_ORDER = ("monitor", "fusion", "reliability", "source")
+
+
+def default_config_dir() -> Path | None:
+    """``deploy/`` of the source checkout, when there is one."""
+    here = Path(__file__).resolve().parents[2] / "deploy"
+    return here if here.is_dir() else None
+
+
+@dataclass
+class UpOptions:
+    robot_id: str = "robot"
+    router: str = "tcp/127.0.0.1:7447"
+    monitor_host: str = "127.0.0.1"
+    monitor_port: int = 8080
+    scene: str = "corridor"
+    glare: str = "L2"
+    rate_hz: float = 30.0
+    prerender_frames: int | None = None
+    config_dir: Path | None = field(default_factory=default_config_dir)
+    overrides: dict[str, list[str]] = field(default_factory=dict)
+    services: tuple[str, ...] = START_ORDER
+    log_dir: Path | None = None
+    grace_s: float = 5.0
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen[bytes]
+    log_path: Path
+    log_file: IO[bytes]
+    started: float
+    restarts: int = 0
+
+
+class Supervisor:
+    """``with Supervisor(opts) as sup:`` starts router + services; leaving the block stops everything."""
+
+    def __init__(self, opts: UpOptions) -> None:
+        self.opts = opts
+        self.children: dict[str, Child] = {}
+        self.log_dir = opts.log_dir or Path(tempfile.mkdtemp(prefix="glareguard-up-"))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.router: Any = None
+        self._status: Any = None
+        self._costmaps: Any = None
+        self.heartbeats: dict[str, tuple[Heartbeat, float]] = {}
+        self.costmap_times: list[float] = []
+        self.last_costmap: Costmap | None = None
+        self.e2e_ms: list[float] = []
+        self.exits: list[tuple[str, int]] = []
+        self._reported: set[int] = set()
+
+    # ---- lifecycle -------------------------------------------------------------------------------
+    def __enter__(self) -> Supervisor:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def start(self) -> None:
+        from glareguard.bus.zenoh_transport import ZenohTransport
+
+        self.router = ZenohTransport(BusSettings(mode="router", listen=[self.opts.router], connect=[]))
+        rid = self.opts.robot_id
+        self._status = self.router.subscribe(keys.status(rid), capacity=256)
+        self._costmaps = self.router.subscribe(keys.costmap(rid), capacity=1024)
+        try:
+            for name in self.opts.services:
+                self.spawn(name)
+        except BaseException:
+            self.stop()
+            raise
+
+    def command(self, name: str) -> list[str]:
+        o = self.opts
+        cmd = [sys.executable, "-m", "glareguard", "service", name]
+        cfg = o.config_dir / f"{name}.yaml" if o.config_dir is not None else None
+        if cfg is not None and cfg.is_file():
+            cmd += ["--config", str(cfg)]
+        sets = [
+            f"robot_id={o.robot_id}",
+            "bus.mode=peer",
+            f"bus.connect=[{o.router}]",
+            "bus.listen=[tcp/127.0.0.1:0]",
+        ]
+        if name == "monitor":
+            sets += [f"host={o.monitor_host}", f"port={o.monitor_port}"]
+        if name == "source":
+            sets += [f"sim.scene={o.scene}", f"sim.glare={o.glare}", f"rate_hz={o.rate_hz}"]
+            if o.prerender_frames is not None:
+                sets.append(f"sim.prerender_frames={o.prerender_frames}")
+        sets += o.overrides.get(name, [])
+        for s in sets:
+            cmd += ["--set", s]
+        return cmd
+
+    def spawn(self, name: str) -> Child:
+        old = self.children.get(name)
+        if old is not None and old.proc.poll() is None:
+            raise ServiceError(f"service {name} is already running (pid {old.proc.pid})")
+        log_path = self.log_dir / f"{name}.log"
+        log_file = log_path.open("ab")
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
+        try:
+            proc = subprocess.Popen(
+                self.command(name),
+                stdout=log_file,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=env,
+                start_new_session=True,  # Ctrl-C goes to the supervisor only; it stops children in order
+            )
+        except OSError as exc:
+            log_file.close()
+            raise ServiceError(f"cannot start service {name}: {exc}") from exc
+        child = Child(name, proc, log_path, log_file, time.monotonic(), (old.restarts + 1) if old else 0)
+        self.children[name] = child
+        return child
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        child = self.children[name]
+        if child.proc.poll() is None:
+            child.proc.send_signal(sig)
+            child.proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        """SIGTERM every service (reverse start order), SIGKILL what is left after ``grace_s``."""
+        for name in reversed(list(self.children)):
+            proc = self.children[name].proc
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + self.opts.grace_s
+        for child in self.children.values():
+            remaining = max(0.0, deadline - time.monotonic())
+            try:
+                child.proc.wait(timeout=remaining)
+            except subprocess.TimeoutExpired:
+                child.proc.kill()
+                child.proc.wait(timeout=5)
+            child.log_file.close()
+        if self.router is not None:
+            self.router.close()
+            self.router = None
+
+    # ---- watching --------------------------------------------------------------------------------
+    def poll(self) -> list[tuple[str, int]]:
+        """Take in heartbeats and costmaps; the services that exited since the last poll (name, code)."""
+        if self._status is not None:
+            for sample in self._status.drain():
+                try:
+                    hb = codec.decode(sample.payload, Heartbeat)
+                except Exception:  # a bad heartbeat is the monitor's business, not the status line's
+                    continue
+                self.heartbeats[hb.service] = (hb, time.monotonic())
+        if self._costmaps is not None:
+            for sample in self._costmaps.drain():
+                try:
+                    cm = codec.decode(sample.payload, Costmap)
+                except Exception:
+                    continue
+                self.last_costmap = cm
+                self.costmap_times.append(time.monotonic())
+                self.e2e_ms.append((sample.received_ns - cm.header.stamp_ns) / 1e6)
+        cutoff = time.monotonic() - 10.0
+        while self.costmap_times and self.costmap_times[0] < cutoff:
+            self.costmap_times.pop(0)
+            self.e2e_ms.pop(0)
+        exited = []
+        for name, child in self.children.items():
+            code = child.proc.poll()
+            if code is not None and child.proc.pid not in self._reported:
+                self._reported.add(child.proc.pid)
+                exited.append((name, code))
+                self.exits.append((name, code))
+        return exited
+
+    def last_log_line(self, name: str) -> str:
+        try:
+            lines = self.children[name].log_path.read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return lines[-1] if lines else ""
+
+    def status_line(self) -> str:
+        now = time.monotonic()
+        parts = []
+        for name in self.opts.services:
+            child = self.children.get(name)
+            if child is not None and child.proc.poll() is not None:
+                parts.append(f"{name}: EXITED({child.proc.returncode})")
+                continue
+            seen = self.heartbeats.get(name)
+            if seen is None:
+                parts.append(f"{name}: starting")
+                continue
+            hb, t = seen
+            age = now - t
+            state = hb.state if age < 3 * hb.period_s + 1.0 else "silent"
+            extra = ""
+            if name == "reliability":
+                extra = f" served {hb.counters.get('frames_served', 0)} skipped {hb.counters.get('frames_skipped', 0)}"
+            if name == "fusion":
+                extra = f" {hb.mode}"
+            parts.append(f"{name}: {state}{extra}")
+        rate = 0.0
+        if len(self.costmap_times) > 1:
+            span = self.costmap_times[-1] - self.costmap_times[0]
+            rate = (len(self.costmap_times) - 1) / span if span > 0 else 0.0
+        p50 = sorted(self.e2e_ms)[len(self.e2e_ms) // 2] if self.e2e_ms else float("nan")
+        cm = self.last_costmap
+        slow = "?" if cm is None else ("SLOW-DOWN" if (cm.degraded or cm.fallback) else "normal")
+        return " | ".join(parts) + f" | costmaps {rate:4.1f}/s e2e p50 {p50:5.1f} ms | {slow}"

@@ -1,0 +1,160 @@
+"""Deployment commands: ``glareguard router``, ``glareguard certs``, ``glareguard deploy init|watch``
+and the fleet bench. Heavy imports (zenoh, cryptography) happen inside the commands.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+console = Console()
+deploy_app = typer.Typer(help="Robot + edge deployment: configs, credentials, probes.", no_args_is_help=True)
+
+
+def _write_json(path: Path | None, data: Any) -> None:
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+        console.print(f"wrote {path}")
+
+
+def router_cmd(
+    config: Annotated[
+        Path, typer.Option(help="zenoh router config (JSON5), e.g. deploy/zenoh/robot-router.json5")
+    ],
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="zenoh override key/path=<json5>, e.g. listen/endpoints=[...]"),
+    ] = None,
+    log_level: Annotated[str, typer.Option(help="python log level")] = "INFO",
+    zenoh_log: Annotated[str, typer.Option(help="zenoh (Rust) log filter unless RUST_LOG is set")] = "warn",
+) -> None:
+    """Run a Zenoh router from Python until SIGTERM/SIGINT (no zenohd binary needed)."""
+    import zenoh
+
+    from glareguard.deploy.router import load_router_config, run_router
+
+    logging.basicConfig(level=log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    zenoh.init_log_from_env_or(zenoh_log)
+    cfg = load_router_config(config, set_ or [])
+    run_router(cfg)
+
+
+def certs_cmd(
+    out: Annotated[Path, typer.Option(help="folder for ca.pem/ca.key and <host>.pem/<host>.key")] = Path(
+        "tls"
+    ),
+    host: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="NAME[=ADDR,ADDR...]: a certificate with CN NAME and these IP/DNS SANs (repeatable)"
+        ),
+    ] = None,
+    days: Annotated[int, typer.Option(help="host certificate validity")] = 825,
+    show: Annotated[Path | None, typer.Option(help="print a certificate's subject, SANs and expiry")] = None,
+) -> None:
+    """Make a development CA (once) and host certificates for Zenoh TLS/mTLS."""
+    from glareguard.deploy.certs import HostSpec, describe, make_dev_pki
+
+    if show is not None:
+        console.print_json(json.dumps(describe(show)))
+        return
+    specs = [HostSpec.parse(h) for h in host or []]
+    files = make_dev_pki(out, specs, days=days)
+    table = Table(title=f"certificates in {out}")
+    for col in ("host", "certificate", "key", "SANs"):
+        table.add_column(col)
+    table.add_row("CA", str(out / "ca.pem"), str(out / "ca.key"), "")
+    for spec in specs:
+        f = files[spec.name]
+        table.add_row(spec.name, str(f.cert), str(f.key), ", ".join(describe(f.cert)["sans"]))  # type: ignore[arg-type]
+    console.print(table)
+
+
+def init_cmd(
+    root: Annotated[Path, typer.Option(help="deployment folder: tls/, credentials/, zenoh/")] = Path(
+        "/etc/glareguard"
+    ),
+    robot: Annotated[
+        list[str] | None, typer.Option(help="ROBOT_ID=ADDRESS of a robot host (repeatable)")
+    ] = None,
+    edge: Annotated[str, typer.Option(help="NAME[=ADDRESS] of the edge host")] = "edge",
+    mtls: Annotated[bool, typer.Option(help="require client certificates on TLS links")] = False,
+    lease_ms: Annotated[int, typer.Option(help="zenoh lease of every link")] = 4000,
+) -> None:
+    """Make certificates, passwords and every router/client zenoh config of a robot + edge deployment."""
+    from glareguard.deploy.certs import HostSpec, make_dev_pki
+    from glareguard.deploy.zenoh_config import DeploymentPlan, EdgeHost, RobotHost, host_specs, render_all
+    from glareguard.errors import ConfigError
+
+    robots = []
+    for item in robot or []:
+        rid, sep, addr = item.partition("=")
+        if not sep or not addr:
+            raise ConfigError(f"--robot must be ROBOT_ID=ADDRESS, got {item!r}")
+        robots.append(RobotHost(robot_id=rid, address=addr))
+    if not robots:
+        raise ConfigError("give at least one --robot ROBOT_ID=ADDRESS")
+    ename, _, eaddr = edge.partition("=")
+    plan = DeploymentPlan(
+        root=root,
+        robots=robots,
+        edge=EdgeHost(name=ename, address=eaddr or "127.0.0.1"),
+        mtls=mtls,
+        lease_ms=lease_ms,
+    )
+    make_dev_pki(plan.tls_dir, [HostSpec.parse(f"{n}={','.join(a)}") for n, a in host_specs(plan)])
+    written = render_all(plan)
+    (root / "plan.json").write_text(plan.model_dump_json(indent=2) + "\n", encoding="utf-8")
+    table = Table(title=f"glareguard deployment in {root}")
+    table.add_column("config")
+    table.add_column("file")
+    for name, path in written.items():
+        table.add_row(name, str(path))
+    console.print(table)
+
+
+def watch_cmd(
+    config: Annotated[Path, typer.Option(help="zenoh client config of this subscriber")],
+    robot: Annotated[list[str], typer.Option(help="robot id to follow (repeatable)")],
+    out: Annotated[Path, typer.Option(help="stats JSON, rewritten every --interval-s")] = Path("watch.json"),
+    interval_s: Annotated[float, typer.Option()] = 0.25,
+    health_url: Annotated[
+        str | None, typer.Option(help="a monitor's /health to poll, e.g. http://127.0.0.1:8080/health")
+    ] = None,
+    duration_s: Annotated[
+        float | None, typer.Option(help="stop after this long (default: until SIGTERM)")
+    ] = None,
+) -> None:
+    """Subscribe to robots' costmaps; count sequence gaps, latency, bytes/s; write stats JSON."""
+    import signal
+    import threading
+
+    import zenoh
+
+    from glareguard.bus import BusSettings, open_transport
+    from glareguard.deploy.watch import run_watch
+
+    zenoh.init_log_from_env_or("error")
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    # connect=[] keeps the endpoints of the config file.
+    with open_transport(BusSettings(mode="client", config_file=config, connect=[])) as bus:
+        run_watch(
+            bus, robot, out, interval_s=interval_s, health_url=health_url, stop=stop, duration_s=duration_s
+        )
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    app.command("router")(router_cmd)
+    app.command("certs")(certs_cmd)
+    deploy_app.command("init")(init_cmd)
+    deploy_app.command("watch")(watch_cmd)
+    app.add_typer(deploy_app, name="deploy")

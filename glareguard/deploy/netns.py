@@ -1,0 +1,212 @@
+"""Hosts on one machine: two Linux network namespaces joined by a veth pair (design.md section 5).
+
+``HostPair.create()`` makes ``<tag>-r`` (robot) and ``<tag>-e`` (edge) with a veth between them,
+10.77.0.1/24 on the robot side and 10.77.0.2/24 on the edge side, loopback up in both. The addresses
+live only inside these namespaces, so parallel runs with different tags never collide. ``close()``
+kills every process started through the pair and deletes both namespaces (which deletes the veth);
+use it as a context manager or in a fixture teardown.
+
+Needs root (or CAP_SYS_ADMIN + CAP_NET_ADMIN) and the ``ip`` tool; ``namespace_support()`` says why
+not when they are missing, so tests can skip with a clear reason.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+import shutil
+import signal
+import subprocess
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+from glareguard.errors import ServiceError
+
+ROBOT_ADDR = "10.77.0.1"
+EDGE_ADDR = "10.77.0.2"
+PREFIX_LEN = 24
+
+
+def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
+    try:
+        return subprocess.run(["ip", *args], check=check, capture_output=True, text=True, timeout=10)
+    except subprocess.CalledProcessError as exc:
+        raise ServiceError(f"ip {' '.join(args)} failed: {exc.stderr.strip()}") from exc
+
+
+def namespace_support() -> str | None:
+    """None when namespaces and veths can be made here, else the reason they cannot."""
+    if shutil.which("ip") is None:
+        return "the 'ip' tool (iproute2) is not installed"
+    if os.geteuid() != 0:
+        return "making network namespaces needs root (CAP_SYS_ADMIN/CAP_NET_ADMIN)"
+    tag = f"ggp{secrets.token_hex(3)}"
+    try:
+        made = subprocess.run(["ip", "netns", "add", tag], capture_output=True, text=True, timeout=10)
+        if made.returncode != 0:
+            return f"'ip netns add' failed: {made.stderr.strip()}"
+        veth = subprocess.run(
+            ["ip", "-n", tag, "link", "add", "a", "type", "veth", "peer", "name", "b"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        if veth.returncode != 0:
+            return f"cannot create a veth pair: {veth.stderr.strip()}"
+        return None
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"cannot run 'ip': {exc}"
+    finally:
+        subprocess.run(["ip", "netns", "del", tag], capture_output=True, timeout=10, check=False)
+
+
+@dataclass
+class Proc:
+    """A process started inside a namespace, with its log file."""
+
+    name: str
+    ns: str
+    argv: list[str]
+    popen: subprocess.Popen[bytes]
+    log_path: Path
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def stop(self, timeout_s: float = 5.0, sig: int = signal.SIGTERM) -> int | None:
+        """Signal the process (default SIGTERM) and wait; SIGKILL if it does not go in time."""
+        if self.popen.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                self.popen.send_signal(sig)
+            try:
+                self.popen.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(5.0)
+        return self.popen.returncode
+
+    def kill(self) -> int | None:
+        """SIGKILL: what a crash looks like to the rest of the system."""
+        return self.stop(timeout_s=5.0, sig=signal.SIGKILL)
+
+    def log_tail(self, chars: int = 4000) -> str:
+        try:
+            return self.log_path.read_text(errors="replace")[-chars:]
+        except OSError:
+            return ""
+
+
+@dataclass
+class HostPair:
+    """A robot and an edge namespace joined by a veth; see the module docstring."""
+
+    tag: str
+    log_dir: Path
+    robot_ns: str = ""
+    edge_ns: str = ""
+    robot_if: str = ""
+    edge_if: str = ""
+    procs: list[Proc] = field(default_factory=list)
+    _logs: list[IO[bytes]] = field(default_factory=list)
+
+    @classmethod
+    def create(cls, log_dir: Path, tag: str | None = None) -> HostPair:
+        tag = tag or f"gg{secrets.token_hex(3)}"
+        if len(tag) > 10:
+            raise ServiceError(f"namespace tag {tag!r} is too long (interface names hold 15 chars)")
+        pair = cls(tag=tag, log_dir=log_dir)
+        pair.robot_ns, pair.edge_ns = f"{tag}-r", f"{tag}-e"
+        pair.robot_if, pair.edge_if = f"{tag}r0", f"{tag}e0"
+        log_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            _ip("netns", "add", pair.robot_ns)
+            _ip("netns", "add", pair.edge_ns)
+            # Make the veth inside the robot namespace, then move one end: nothing touches the host's
+            # own namespace, so a crash mid-setup cannot leave an interface behind there.
+            _ip(
+                "-n",
+                pair.robot_ns,
+                "link",
+                "add",
+                pair.robot_if,
+                "type",
+                "veth",
+                "peer",
+                "name",
+                pair.edge_if,
+            )
+            _ip("-n", pair.robot_ns, "link", "set", pair.edge_if, "netns", pair.edge_ns)
+            for ns, ifname, addr in (
+                (pair.robot_ns, pair.robot_if, ROBOT_ADDR),
+                (pair.edge_ns, pair.edge_if, EDGE_ADDR),
+            ):
+                _ip("-n", ns, "addr", "add", f"{addr}/{PREFIX_LEN}", "dev", ifname)
+                _ip("-n", ns, "link", "set", ifname, "up")
+                _ip("-n", ns, "link", "set", "lo", "up")
+        except BaseException:
+            pair.close()
+            raise
+        return pair
+
+    def spawn(
+        self,
+        name: str,
+        ns: str,
+        argv: Sequence[str],
+        env: Mapping[str, str] | None = None,
+        cwd: Path | None = None,
+    ) -> Proc:
+        """Start ``argv`` inside namespace ``ns``; stdout+stderr go to ``<log_dir>/<name>.log``."""
+        log_path = self.log_dir / f"{name}.log"
+        log = open(log_path, "ab")  # noqa: SIM115 - closed in close()
+        self._logs.append(log)
+        full_env = dict(os.environ)
+        full_env.update(env or {})
+        # 'ip netns exec' execs argv in place, so the Popen pid is the service itself.
+        popen = subprocess.Popen(
+            ["ip", "netns", "exec", ns, *argv], stdout=log, stderr=subprocess.STDOUT, env=full_env, cwd=cwd
+        )
+        proc = Proc(name=name, ns=ns, argv=list(argv), popen=popen, log_path=log_path)
+        self.procs.append(proc)
+        return proc
+
+    def run(self, ns: str, argv: Sequence[str], timeout_s: float = 30.0) -> subprocess.CompletedProcess[str]:
+        """Run ``argv`` in ``ns`` to completion (captured output)."""
+        return subprocess.run(
+            ["ip", "netns", "exec", ns, *argv], capture_output=True, text=True, timeout=timeout_s, check=False
+        )
+
+    def set_link(self, up: bool) -> None:
+        """Take the veth down (both ends: no carrier, packets go nowhere) or bring it back up."""
+        state = "up" if up else "down"
+        _ip("-n", self.robot_ns, "link", "set", self.robot_if, state)
+        _ip("-n", self.edge_ns, "link", "set", self.edge_if, state)
+
+    def close(self) -> None:
+        """Kill every process started here, then delete both namespaces (and so the veth)."""
+        for proc in reversed(self.procs):
+            with contextlib.suppress(Exception):
+                proc.stop(timeout_s=3.0)
+        for log in self._logs:
+            with contextlib.suppress(OSError):
+                log.close()
+        for ns in (self.edge_ns, self.robot_ns):
+            if ns:
+                _ip("netns", "del", ns, check=False)
+        # Deleting a namespace is asynchronous for its interfaces; wait until it is gone from the list.
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            listed = _ip("netns", "list", check=False).stdout
+            if not any(ns and ns in listed.split() for ns in (self.robot_ns, self.edge_ns)):
+                break
+            time.sleep(0.05)
+
+    def __enter__(self) -> HostPair:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,194 @@
+"""``glareguard deploy watch``: a costmap subscriber for any host, and the probe of the multi-host
+test, the fleet bench and the soak.
+
+It joins the bus with a zenoh client config, subscribes to ``glareguard/<robot>/costmap`` of each
+robot, and keeps per robot: a ``SeqTracker`` (gaps counted, never hidden), end-to-end latency
+(capture stamp -> arrival; both hosts read one clock here, so it is exact on one machine and needs
+synchronised clocks across machines), bytes per second, the services whose liveliness tokens are alive
+and the latest heartbeat state of each. Optionally it polls a monitor's ``/health`` (HTTP stays on the
+monitor's loopback, and the watcher runs on the same host). Every ``interval_s`` it writes all of it
+as JSON to ``--out`` (atomically: write to a temp file, then rename), so another process can follow.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+import urllib.error
+import urllib.request
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from glareguard.bus.ring import Sample
+from glareguard.bus.transport import Transport
+from glareguard.deploy.seqgaps import SeqTracker
+
+
+@dataclass
+class RobotStats:
+    """What the watcher knows about one robot."""
+
+    robot_id: str
+    seq: SeqTracker = field(default_factory=SeqTracker)
+    bytes_total: int = 0
+    last_arrival_s: float | None = None  # time.time() of the newest costmap
+    bad: int = 0
+    latencies_ms: deque[float] = field(default_factory=lambda: deque(maxlen=20000))
+    alive: set[str] = field(default_factory=set)
+    states: dict[str, str] = field(default_factory=dict)
+    first_arrival_s: float | None = None
+
+    def on_costmap(self, seq: int, stamp_ns: int, size: int, received_ns: int) -> None:
+        self.seq.push(seq)
+        self.bytes_total += size
+        now_s = received_ns / 1e9
+        self.first_arrival_s = self.first_arrival_s if self.first_arrival_s is not None else now_s
+        self.last_arrival_s = now_s
+        self.latencies_ms.append(max(0.0, (received_ns - stamp_ns) / 1e6))
+
+    def summary(self, now_s: float) -> dict[str, Any]:
+        lat = np.asarray(self.latencies_ms, dtype=np.float64)
+        span = (
+            (self.last_arrival_s - self.first_arrival_s)
+            if self.last_arrival_s is not None and self.first_arrival_s is not None
+            else 0.0
+        )
+        return {
+            "seq": self.seq.as_dict(),
+            "bytes_total": self.bytes_total,
+            "bytes_per_s": self.bytes_total / span if span > 0 else None,
+            "age_s": None if self.last_arrival_s is None else now_s - self.last_arrival_s,
+            "bad_messages": self.bad,
+            "latency_ms": {
+                "n": int(lat.size),
+                "p50": float(np.percentile(lat, 50)) if lat.size else None,
+                "p99": float(np.percentile(lat, 99)) if lat.size else None,
+                "max": float(lat.max()) if lat.size else None,
+            },
+            "alive": sorted(self.alive),
+            "states": dict(self.states),
+        }
+
+
+def write_atomic(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=1), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def read_stats(path: Path) -> dict[str, Any] | None:
+    """The watcher's latest stats, or None while it has written none."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def fetch_health(url: str, timeout_s: float = 1.0) -> dict[str, Any]:
+    """GET a monitor's /health: its JSON body plus the HTTP status (503 = degraded), or the error."""
+    try:
+        with urllib.request.urlopen(url, timeout=timeout_s) as resp:
+            body = json.loads(resp.read())
+            return {"http_status": resp.status, **body}
+    except urllib.error.HTTPError as exc:
+        try:
+            body = json.loads(exc.read())
+        except (json.JSONDecodeError, OSError):
+            body = {}
+        return {"http_status": exc.code, **body}
+    except (urllib.error.URLError, OSError, json.JSONDecodeError) as exc:
+        return {"http_status": None, "error": str(exc)}
+
+
+class Watcher:
+    """Subscribes to the costmaps, heartbeats and liveliness of ``robot_ids`` on ``transport``."""
+
+    def __init__(self, transport: Transport, robot_ids: list[str], decode: bool = True) -> None:
+        from schemas import keys
+
+        self.robots = {r: RobotStats(r) for r in robot_ids}
+        self.decode = decode
+        self._subs = {r: transport.subscribe(keys.costmap(r), capacity=4096) for r in robot_ids}
+        self._status = {r: transport.subscribe(keys.status(r), capacity=256) for r in robot_ids}
+        self._alive = {r: transport.liveliness(keys.alive(r)) for r in robot_ids}
+        self.health: dict[str, Any] | None = None
+        self.started_s = time.time()
+
+    def _costmap(self, stats: RobotStats, sample: Sample) -> None:
+        from glareguard.errors import SchemaError
+        from schemas import codec
+        from schemas.messages import Costmap
+
+        try:
+            cm = codec.decode(sample.payload, Costmap)
+        except SchemaError:
+            stats.bad += 1
+            return
+        stats.on_costmap(cm.header.seq, cm.header.stamp_ns, len(sample.payload), sample.received_ns)
+
+    def pump(self, timeout_s: float = 0.05) -> int:
+        from glareguard.errors import SchemaError
+        from schemas import codec, keys
+        from schemas.messages import Heartbeat
+
+        handled = 0
+        deadline = time.monotonic() + timeout_s
+        for rid, sub in self._subs.items():
+            stats = self.robots[rid]
+            first = sub.recv(max(0.0, deadline - time.monotonic()))
+            for sample in ([first] if first else []) + sub.drain():
+                self._costmap(stats, sample)
+                handled += 1
+            for sample in self._status[rid].drain():
+                try:
+                    hb = codec.decode(sample.payload, Heartbeat)
+                except SchemaError:
+                    stats.bad += 1
+                    continue
+                stats.states[hb.service] = hb.state
+            stats.alive = {keys.service_of(k) for k in self._alive[rid].alive()}
+        return handled
+
+    def snapshot(self) -> dict[str, Any]:
+        now = time.time()
+        return {
+            "t": now,
+            "pid": os.getpid(),
+            "uptime_s": now - self.started_s,
+            "robots": {r: s.summary(now) for r, s in self.robots.items()},
+            "health": self.health,
+        }
+
+
+def run_watch(
+    transport: Transport,
+    robot_ids: list[str],
+    out: Path,
+    interval_s: float = 0.25,
+    health_url: str | None = None,
+    stop: threading.Event | None = None,
+    duration_s: float | None = None,
+) -> dict[str, Any]:
+    """Pump until ``stop`` (or ``duration_s``), writing the snapshot to ``out`` every ``interval_s``."""
+    stop = stop or threading.Event()
+    watcher = Watcher(transport, robot_ids)
+    end = None if duration_s is None else time.monotonic() + duration_s
+    next_write = 0.0
+    while not stop.is_set() and (end is None or time.monotonic() < end):
+        watcher.pump(0.05)
+        now = time.monotonic()
+        if now >= next_write:
+            next_write = now + interval_s
+            if health_url:
+                watcher.health = fetch_health(health_url)
+            write_atomic(out, watcher.snapshot())
+    snap = watcher.snapshot()
+    write_atomic(out, snap)
+    return snap

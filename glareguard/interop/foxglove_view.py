@@ -187,6 +187,7 @@ class FoxgloveView:
         self._reliability = RawImageChannel(RELIABILITY_TOPIC, context=self._ctx)
         self._rgb = RawImageChannel(RGB_TOPIC, context=self._ctx)
         self._status = foxglove.Channel(STATUS_TOPIC, schema=STATUS_SCHEMA, context=self._ctx)
+        self._raw: dict[str, Any] = {}
 
     @property
     def port(self) -> int:
@@ -253,6 +254,21 @@ class FoxgloveView:
             },
             log_time=stamp_ns,
         )
+
+    def log_raw(self, key: str, payload: bytes, log_time_ns: int) -> None:
+        """Record a raw bus payload on channel ``/<key>`` (encoding msgpack), for replay and inspection."""
+        import foxglove
+
+        channel = self._raw.get(key)
+        if channel is None:
+            kind = key.rsplit("/", 2)
+            name = kind[-2] if len(kind) >= 2 and kind[-2] == "status" else kind[-1]
+            schema = foxglove.Schema(name=f"glareguard.{name}", encoding="", data=b"")
+            channel = foxglove.Channel(
+                "/" + key, schema=schema, message_encoding="msgpack", context=self._ctx
+            )
+            self._raw[key] = channel
+        channel.log(payload, log_time=log_time_ns)
 
     def close(self) -> None:
         if self._mcap is not None:

@@ -148,6 +148,10 @@ class RosBridge:
         return self._speed.key
 
     @property
+    def frame_id(self) -> str:
+        return self._settings.frame_id
+
+    @property
     def node_identity(self) -> rz.NodeIdentity:
         return self._node
 

@@ -1,0 +1,154 @@
+"""Bus relay: glareguard's wire topics -> ROS 2 (rmw_zenoh), a Foxglove view and/or an MCAP file.
+
+The relay only listens, so it can be added to any deployment without touching the services: it
+subscribes ``glareguard/<robot>/{costmap,slowdown,reliability}`` (and, when recording, everything
+under ``glareguard/<robot>/**``) and hands each message to the sinks it was given:
+
+- ``RosBridge``: Costmap -> nav_msgs/OccupancyGrid (the message's own OccupancyGrid layer, already in
+  Nav2's conversion), SlowdownTrigger -> nav2_msgs/SpeedLimit;
+- ``FoxgloveView``: Costmap -> foxglove.Grid of the Nav2 costs, ReliabilityMap -> 32FC1 image, status
+  JSON with the slow-down state and per-stage latency (the header's ``timings_ms`` plus the age of the
+  message on arrival, ``end_to_end``);
+- MCAP recording: the raw msgpack payload of every key on an MCAP channel named ``/<key>``
+  (message encoding ``msgpack``), next to the Foxglove topics, so a file is both viewable and
+  replayable (``iter_bus_messages``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from glareguard.bus.transport import Subscription, Transport
+from glareguard.errors import RecordingError, SchemaError
+from glareguard.interop.foxglove_view import FoxgloveView
+from glareguard.ros import messages as rosmsg
+from glareguard.ros.bridge import RosBridge
+from schemas import codec, keys
+from schemas.messages import Costmap, ReliabilityMap, SlowdownTrigger
+
+BUS_ENCODING = "msgpack"
+
+
+class BusRelay:
+    """Pump messages of one robot from ``transport`` into the given sinks (any may be None)."""
+
+    def __init__(
+        self,
+        transport: Transport,
+        robot_id: str,
+        ros: RosBridge | None = None,
+        view: FoxgloveView | None = None,
+        record: FoxgloveView | None = None,
+        clock_ns: Any = time.time_ns,
+    ) -> None:
+        self.robot_id = robot_id
+        self._ros = ros
+        self._view = view
+        self._record = record
+        self._clock_ns = clock_ns
+        self._subs: dict[str, Subscription] = {}
+        self.relayed: dict[str, int] = {"costmap": 0, "slowdown": 0, "reliability": 0, "recorded": 0}
+        self.rejected: list[str] = []
+        self._status: dict[str, Any] = {"degraded": False, "ratio": 0.0}
+        if ros is not None or view is not None:
+            self._subs["costmap"] = transport.subscribe(keys.costmap(robot_id), capacity=4)
+            self._subs["slowdown"] = transport.subscribe(keys.slowdown(robot_id), capacity=16)
+        if view is not None:
+            self._subs["reliability"] = transport.subscribe(keys.reliability(robot_id), capacity=2)
+        if record is not None:
+            # Recording wants every message, so a deep queue; the live sinks only want the newest.
+            self._subs["all"] = transport.subscribe(f"{keys.PREFIX}/{robot_id}/**", capacity=256)
+
+    def pump(self) -> int:
+        """Handle every sample waiting now; returns how many were handled."""
+        n = 0
+        for name, sub in self._subs.items():
+            for sample in sub.drain():
+                n += 1
+                try:
+                    self._handle(name, sample.key, sample.payload, sample.received_ns)
+                except SchemaError as exc:
+                    self.rejected.append(f"{sample.key}: {exc}")
+        return n
+
+    def run(self, stop: threading.Event, idle_s: float = 0.01) -> None:
+        """Pump until ``stop`` is set; sleeps ``idle_s`` only when nothing was waiting."""
+        while not stop.is_set():
+            if self.pump() == 0:
+                stop.wait(idle_s)
+
+    def _handle(self, name: str, key: str, payload: bytes, received_ns: int) -> None:
+        if name == "all":
+            assert self._record is not None
+            self._record.log_raw(key, payload, received_ns)
+            self.relayed["recorded"] += 1
+            return
+        if name == "costmap":
+            cm = codec.decode(payload, Costmap)
+            stamp = cm.header.stamp_ns
+            if self._ros is not None:
+                rows, cols = cm.shape
+                grid = rosmsg.OccupancyGrid(
+                    header=rosmsg.Header(rosmsg.Time.from_ns(stamp), self._ros.frame_id),
+                    info=rosmsg.MapMetaData(
+                        map_load_time=rosmsg.Time.from_ns(stamp),
+                        resolution=float(np.float32(cm.resolution_m)),
+                        width=cols,
+                        height=rows,
+                        origin=rosmsg.Pose(position=(cm.origin_xy_m[0], cm.origin_xy_m[1], 0.0)),
+                    ),
+                    data=np.asarray(cm.occupancy, dtype=np.int8),
+                )
+                self._ros.publish_grid(grid)
+            if self._view is not None:
+                self._view.log_costmap(
+                    np.asarray(cm.costs), cm.resolution_m, cm.origin_xy_m, stamp, cm.frame_id
+                )
+                latency = dict(cm.header.timings_ms)
+                latency["end_to_end"] = max(0.0, (received_ns - stamp) / 1e6)
+                self._view.log_status(
+                    stamp,
+                    degraded=bool(self._status["degraded"]),
+                    low_reliability_ratio=cm.low_reliability_ratio,
+                    smoothed_low_reliability_ratio=float(self._status["ratio"]),
+                    latency_ms=latency,
+                    frame_index=cm.header.seq,
+                )
+            self.relayed["costmap"] += 1
+        elif name == "slowdown":
+            sd = codec.decode(payload, SlowdownTrigger)
+            self._status = {"degraded": sd.active, "ratio": sd.ratio}
+            if self._ros is not None:
+                self._ros.publish_slow_down(sd.active, sd.header.stamp_ns)
+            self.relayed["slowdown"] += 1
+        elif name == "reliability":
+            rm = codec.decode(payload, ReliabilityMap)
+            if self._view is not None:
+                self._view.log_reliability(rm.to_float(), rm.header.stamp_ns)
+            self.relayed["reliability"] += 1
+
+    def close(self) -> None:
+        for sub in self._subs.values():
+            sub.close()
+        self._subs.clear()
+
+
+def iter_bus_messages(path: Path) -> Iterator[tuple[str, int, bytes]]:
+    """``(key, log_time_ns, payload)`` of the raw bus messages recorded in an MCAP file, in time order."""
+    from mcap.reader import make_reader
+
+    try:
+        with Path(path).open("rb") as fh:
+            for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
+                if channel.message_encoding == BUS_ENCODING:
+                    yield channel.topic.lstrip("/"), int(message.log_time), bytes(message.data)
+    except OSError as exc:
+        raise RecordingError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    except Exception as exc:
+        raise RecordingError(f"{path} is not a readable MCAP file: {exc}") from exc

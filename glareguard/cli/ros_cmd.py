@@ -1,0 +1,266 @@
+"""ROS 2 / Foxglove commands: ``glareguard import``, ``glareguard record`` and ``glareguard ros ...``.
+
+Heavy imports (rosbags, mcap, foxglove, zenoh) happen inside the commands.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+if TYPE_CHECKING:
+    from glareguard.bus import Transport
+
+console = Console()
+ros_app = typer.Typer(
+    help="ROS 2 interop without ROS: rmw_zenoh bridge, graph and topic checks.", no_args_is_help=True
+)
+
+
+def _need(module: str) -> None:
+    import importlib.util
+
+    from glareguard.errors import ConfigError
+
+    if importlib.util.find_spec(module) is None:
+        raise ConfigError(
+            f"this command needs the 'ros' extra ({module} is missing): pip install 'glareguard[ros]'"
+        )
+
+
+def _stop_event(duration_s: float | None) -> threading.Event:
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    if duration_s is not None:
+        timer = threading.Timer(duration_s, stop.set)
+        timer.daemon = True
+        timer.start()
+    return stop
+
+
+def import_cmd(
+    bag: Annotated[
+        Path, typer.Argument(help="rosbag2 directory (sqlite3 or MCAP storage) or a plain .mcap file")
+    ],
+    out: Annotated[Path, typer.Option(help="output folder for the TUM-layout recording")],
+    depth_topic: Annotated[
+        str | None, typer.Option(help="depth image topic (default: the one named *depth*)")
+    ] = None,
+    color_topic: Annotated[str | None, typer.Option(help="colour image topic")] = None,
+    camera_info_topic: Annotated[str | None, typer.Option(help="CameraInfo of the depth image")] = None,
+    world_frame: Annotated[
+        str | None, typer.Option(help="TF frame of the poses (default: root of the TF tree)")
+    ] = None,
+    sync_tolerance: Annotated[float, typer.Option(help="max |t_depth - t_colour| of a pair, seconds")] = 0.02,
+    min_pair_ratio: Annotated[
+        float, typer.Option(help="fail if fewer depth frames than this share pair")
+    ] = 0.5,
+    tf_tolerance: Annotated[
+        float, typer.Option(help="max TF extrapolation past the first/last sample, s")
+    ] = 0.1,
+) -> None:
+    """Convert a rosbag2 / MCAP bag (depth 16UC1 or 32FC1, colour, CameraInfo, TF) to a TUM recording."""
+    _need("rosbags")
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from glareguard.interop.bags import import_bag
+
+    with Progress(
+        TextColumn("[bold]import"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=console
+    ) as progress:
+        task = progress.add_task("frames", total=None)
+
+        def on_frame(done: int, total: int) -> None:
+            progress.update(task, completed=done, total=total)
+
+        summary = import_bag(
+            bag,
+            out,
+            depth_topic=depth_topic,
+            color_topic=color_topic,
+            camera_info_topic=camera_info_topic,
+            world_frame=world_frame,
+            sync_tolerance_s=sync_tolerance,
+            min_pair_ratio=min_pair_ratio,
+            tf_tolerance_s=tf_tolerance,
+            on_frame=on_frame,
+        )
+    table = Table(title=f"imported {bag}")
+    table.add_column("item")
+    table.add_column("value")
+    table.add_row("recording", str(summary.out))
+    table.add_row("frames written", str(summary.frames))
+    table.add_row("depth / colour messages", f"{summary.depth_frames} / {summary.color_frames}")
+    table.add_row("depth topic", summary.topics.depth)
+    table.add_row("colour topic", summary.topics.color)
+    table.add_row("camera_info topic", summary.topics.camera_info)
+    table.add_row("poses", f"{summary.camera_frame} in {summary.world_frame}")
+    console.print(table)
+
+
+def _bus(connect: list[str] | None, listen: list[str] | None, mode: str) -> Transport:
+    from glareguard.bus import BusSettings, open_transport
+
+    kwargs: dict[str, object] = {"mode": mode}
+    if connect is not None:
+        kwargs["connect"] = connect
+    if listen is not None:
+        kwargs["listen"] = listen
+    return open_transport(BusSettings.model_validate(kwargs))
+
+
+def record_cmd(
+    out: Annotated[Path, typer.Option(help="MCAP file to write (must not exist)")],
+    robot: Annotated[str, typer.Option(help="robot id whose glareguard topics to record")] = "robot",
+    connect: Annotated[list[str] | None, typer.Option(help="bus endpoint to connect to (repeatable)")] = None,
+    mode: Annotated[str, typer.Option(help="zenoh mode of this recorder")] = "client",
+    duration_s: Annotated[float | None, typer.Option(help="stop after this long (default: Ctrl-C)")] = None,
+) -> None:
+    """Record every glareguard topic of a robot to MCAP (raw messages + Foxglove-viewable topics)."""
+    _need("foxglove")
+    from glareguard.interop.foxglove_view import FoxgloveView
+    from glareguard.interop.relay import BusRelay
+
+    stop = _stop_event(duration_s)
+    with _bus(connect, None, mode) as bus, FoxgloveView(serve=False, mcap_path=out) as rec:
+        relay = BusRelay(bus, robot, view=rec, record=rec)
+        console.print(f"recording glareguard/{robot}/** to {out} (Ctrl-C to stop)")
+        relay.run(stop)
+        relay.close()
+    console.print(f"wrote {out}: {json.dumps(relay.relayed)}")
+
+
+def bridge_cmd(
+    robot: Annotated[str, typer.Option(help="robot id to relay")] = "robot",
+    settings: Annotated[
+        Path | None, typer.Option(help="RosSettings YAML (domain_id, namespace, topics...)")
+    ] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="override, e.g. domain_id=3")] = None,
+    bus_connect: Annotated[
+        list[str] | None, typer.Option(help="glareguard bus endpoint (repeatable)")
+    ] = None,
+    foxglove: Annotated[bool, typer.Option(help="also serve the Foxglove live view")] = False,
+    foxglove_port: Annotated[int, typer.Option(help="Foxglove WebSocket port")] = 8765,
+    record: Annotated[Path | None, typer.Option(help="also record everything to this MCAP file")] = None,
+    duration_s: Annotated[float | None, typer.Option(help="stop after this long (default: Ctrl-C)")] = None,
+) -> None:
+    """Relay a robot's costmap and slow-down to ROS 2 (rmw_zenoh), optionally to Foxglove and MCAP."""
+    from contextlib import ExitStack
+
+    from glareguard.interop.relay import BusRelay
+    from glareguard.ros.bridge import RosBridge
+    from glareguard.ros.settings import RosSettings
+    from glareguard.settings import load_settings
+
+    ros_settings = load_settings(RosSettings, settings, ["enabled=true", *(set_ or [])])
+    stop = _stop_event(duration_s)
+    with ExitStack() as stack:
+        bus = stack.enter_context(_bus(bus_connect, None, "client"))
+        ros = stack.enter_context(RosBridge(ros_settings))
+        view = rec = None
+        if foxglove or record is not None:
+            _need("foxglove")
+            from glareguard.interop.foxglove_view import FoxgloveView
+
+            if foxglove:
+                view = stack.enter_context(FoxgloveView(port=foxglove_port))
+            if record is not None:
+                rec = stack.enter_context(FoxgloveView(serve=False, mcap_path=record))
+        relay = BusRelay(bus, robot, ros=ros, view=view, record=rec)
+        console.print(
+            f"relaying glareguard/{robot} -> ROS domain {ros_settings.domain_id}: {ros.costmap_key}, {ros.speed_limit_key}"
+            + (f"; Foxglove ws://127.0.0.1:{view.port}" if view is not None else "")
+        )
+        relay.run(stop)
+        relay.close()
+    console.print(f"relayed: {json.dumps(relay.relayed)}")
+
+
+def graph_cmd(
+    connect: Annotated[
+        list[str], typer.Option(help="zenoh endpoint of the ROS side, e.g. tcp/127.0.0.1:7447")
+    ],
+    domain: Annotated[int, typer.Option(help="ROS domain id")] = 0,
+    timeout_s: Annotated[float, typer.Option()] = 2.0,
+) -> None:
+    """List ROS 2 nodes and topics of an rmw_zenoh network from their liveliness tokens (no ROS needed)."""
+    from glareguard.ros.bridge import open_session, ros_graph, zenoh_config
+
+    session = open_session(zenoh_config("client", connect=connect))
+    try:
+        tokens = ros_graph(session, domain, timeout_s)
+    finally:
+        session.close()  # type: ignore[no-untyped-call]
+    table = Table(title=f"ROS domain {domain}: {len(tokens)} liveliness tokens")
+    for col in ("kind", "node", "topic", "type", "qos"):
+        table.add_column(col)
+    for tok in tokens:
+        parts = tok.split("/")
+        kind, node = parts[5], "/".join(p.replace("%", "/") for p in parts[7:9]).replace("//", "/")
+        topic, typ, qos = (
+            (parts[9].replace("%", "/"), parts[10], parts[12]) if len(parts) >= 13 else ("", "", "")
+        )
+        table.add_row(kind, node, topic, typ, qos)
+    console.print(table)
+
+
+def echo_cmd(
+    connect: Annotated[list[str], typer.Option(help="zenoh endpoint of the ROS side")],
+    topic: Annotated[str, typer.Option(help="fully qualified topic")] = "/glareguard/costmap",
+    kind: Annotated[str, typer.Option(help="occupancy_grid or speed_limit")] = "occupancy_grid",
+    domain: Annotated[int, typer.Option()] = 0,
+    distro: Annotated[str, typer.Option(help="jazzy or humble (key hash part)")] = "jazzy",
+    count: Annotated[int, typer.Option(help="messages to wait for")] = 1,
+    timeout_s: Annotated[float, typer.Option()] = 10.0,
+) -> None:
+    """Receive a topic with rmw_zenoh's rules (exact key, attachment required) and summarise it."""
+    import numpy as np
+
+    from glareguard.errors import TransportError
+    from glareguard.ros import messages as m
+    from glareguard.ros.bridge import OCCUPANCY_GRID, SPEED_LIMIT, RmwTopicChecker, open_session, zenoh_config
+
+    decode = m.decode_occupancy_grid if kind == "occupancy_grid" else m.decode_speed_limit
+    ros_type = OCCUPANCY_GRID if kind == "occupancy_grid" else SPEED_LIMIT
+    session = open_session(zenoh_config("client", connect=connect))
+    try:
+        checker: RmwTopicChecker[object] = RmwTopicChecker(
+            session, domain, topic, ros_type, decode, distro=distro
+        )
+        t0 = time.monotonic()
+        got = checker.wait_for(count, timeout_s)
+        for r in got:
+            msg = r.message
+            if isinstance(msg, m.OccupancyGrid):
+                vals, counts = (list(map(int, a)) for a in np.unique(msg.data, return_counts=True))
+                desc = f"{msg.info.width}x{msg.info.height} @ {msg.info.resolution:.3f} m, values {dict(zip(vals, counts, strict=True))}"
+            else:
+                desc = str(msg)
+            console.print(f"seq {r.attachment.sequence_number} on {r.key}: {desc}")
+        for reason in checker.rejected:
+            console.print(f"[yellow]dropped[/]: {reason}")
+        checker.close()
+    finally:
+        session.close()  # type: ignore[no-untyped-call]
+    if len(got) < count:
+        raise TransportError(
+            f"received {len(got)} of {count} messages on {checker.key} in {time.monotonic() - t0:.1f} s"
+        )
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    app.command("import")(import_cmd)
+    app.command("record")(record_cmd)
+    ros_app.command("bridge")(bridge_cmd)
+    ros_app.command("graph")(graph_cmd)
+    ros_app.command("echo")(echo_cmd)
+    app.add_typer(ros_app, name="ros")

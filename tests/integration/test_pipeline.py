@@ -1,0 +1,124 @@
+"""The whole pipeline as separate processes over real Zenoh on loopback, with the real DRM-Net through
+ONNX Runtime and the monitor through real uvicorn: frames in -> costmap out; bad messages dropped;
+killing the reliability service turns /health degraded and the fusion fallback on within 3 s;
+restarting it recovers."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from glareguard.bus import BusSettings
+from glareguard.bus.zenoh_transport import ZenohTransport
+from glareguard.launch.supervisor import Supervisor, UpOptions
+from schemas import codec, keys
+from schemas.messages import Costmap
+from services.reliability.model_file import DEFAULT_MODEL_PATH
+from tests.integration.conftest import free_port, wait_for
+
+RID = "itest"
+
+
+def _health(base: str) -> tuple[int, dict[str, Any]]:
+    try:
+        r = httpx.get(f"{base}/health", timeout=2.0)
+    except httpx.TransportError:
+        return 0, {}
+    return r.status_code, r.json()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path) -> None:
+    model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
+    if not model.is_file():
+        pytest.skip(f"the shipped model {model} is not there yet")
+    router = f"tcp/127.0.0.1:{free_port()}"
+    port = free_port()
+    base = f"http://127.0.0.1:{port}"
+    opts = UpOptions(
+        robot_id=RID,
+        router=router,
+        monitor_port=port,
+        rate_hz=15.0,
+        prerender_frames=8,
+        log_dir=tmp_path,
+        overrides={
+            "fusion": ["reliability_timeout_s=1.0"],
+            "monitor": ["heartbeat_stale_s=1.5"],
+            "reliability": [f"model_path={model}"],
+        },
+    )
+    with Supervisor(opts) as sup:
+        wait_for(lambda: _health(base)[0] == 200, 120.0, "/health 200 after start-up")
+        # a subscriber in another process (this one) receives costmaps on the documented key
+        with ZenohTransport(BusSettings(mode="peer", connect=[router])) as bus:
+            sub = bus.subscribe(keys.costmap(RID), capacity=64)
+            first = wait_for(lambda: sub.recv(timeout_s=0.5), 10.0, "a costmap over zenoh")
+            cm = codec.decode(first.payload, Costmap)
+            assert cm.header.robot_id == RID and cm.method == "drm_rgf" and not cm.fallback
+            assert cm.shape == (240, 240) and cm.resolution_m == 0.05
+            late = bus.query(keys.costmap(RID), timeout_s=2.0)  # a late joiner asks for the latest
+            assert len(late) == 1 and codec.decode(late[0].payload, Costmap).header.seq >= cm.header.seq
+
+            # bad messages on both inputs: counted, dropped, the pipeline keeps going
+            frames = bus.publisher(keys.rgbd(RID))
+            maps = bus.publisher(keys.reliability(RID))
+            for junk in (b"garbage", b"\x81\xa4type\xa8RgbdFrame", b"\xc1" * 64):
+                frames.put(junk)
+                maps.put(junk)
+
+            def fusion_bad() -> int:
+                svc = _health(base)[1].get("services", {}).get("fusion", {})
+                return int(svc.get("counters", {}).get("bad_messages", 0))
+
+            wait_for(lambda: fusion_bad() >= 6, 10.0, "fusion counting the bad messages")
+            sub.drain()
+            after = codec.decode(
+                wait_for(lambda: sub.recv(timeout_s=0.5), 5.0, "costmaps after junk").payload, Costmap
+            )
+            assert after.header.seq > cm.header.seq
+
+            # kill the reliability service: degraded + fallback within 3 s
+            sup.kill("reliability", signal.SIGKILL)
+            t_kill = time.monotonic()
+
+            def degraded_and_fallback() -> bool:
+                code, body = _health(base)
+                fusion = body.get("services", {}).get("fusion", {})
+                return code == 503 and fusion.get("state") == "fallback"
+
+            wait_for(degraded_and_fallback, 3.0, "/health degraded and fusion fallback")
+            elapsed = time.monotonic() - t_kill
+            assert elapsed <= 3.0
+            body = _health(base)[1]
+            assert body["services"]["reliability"]["alive"] is False
+            fb = codec.decode(
+                wait_for(lambda: sub.recv(timeout_s=0.5), 5.0, "fallback costmap").payload, Costmap
+            )
+            sub.drain()
+            fb = codec.decode(
+                wait_for(lambda: sub.recv(timeout_s=0.5), 5.0, "fallback costmap").payload, Costmap
+            )
+            assert fb.fallback and fb.method == "validity_gating"
+
+            # restart: recovery
+            sup.spawn("reliability")
+            wait_for(lambda: _health(base)[0] == 200, 90.0, "/health 200 after restart")
+            sub.drain()
+            back = codec.decode(
+                wait_for(lambda: sub.recv(timeout_s=0.5), 5.0, "costmap after restart").payload, Costmap
+            )
+            assert not back.fallback and back.method == "drm_rgf"
+            slow = httpx.get(f"{base}/slowdown", timeout=2.0).json()
+            reasons = [t["reason"] for t in slow["transitions"]]
+            assert "reliability_stale" in reasons and reasons[-1] in ("clear", "low_reliability")
+    # everything stopped cleanly
+    assert all(c.proc.returncode is not None for c in sup.children.values())
+    assert [n for n, code in sup.exits if n != "reliability"] == []

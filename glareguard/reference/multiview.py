@@ -8,14 +8,17 @@ agree. Real static geometry reprojects onto itself from every view; view-depende
 spikes, phantom depths that move with the camera) land elsewhere, so they find no support and are
 outvoted by what the other views saw at that pixel.
 
+Points below the floor plane (mirror images in a glossy floor, which are multi-view consistent) are
+removed before voting; ``below_floor`` reports them so the target can label them unreliable.
+
 D*(u) is t's own measurement where that measurement is among the winners (consistent geometry keeps
 its exact depth, so clean pixels get the target R* = 1), else the mean of the winning candidates (the
 geometry the other views agree on), else 0 (no reference: the pixel is left unlabelled).
 
-The tolerance is ``k_sigma * sigma(d) + rel_tol * d + 0.5 * local step``: the sensor noise model, a
-pose/calibration allowance, and half the depth change to the next pixel in the candidate's own map,
-because a reprojected point lands up to half a pixel from a pixel centre and on a floor seen at a
-grazing angle depth changes by decimetres per pixel at 320x240. The step term is capped at
+The tolerance is ``k_sigma * sigma(d) + rel_tol * d + local step``: the sensor noise model, a
+pose/calibration allowance, and the depth change to the next pixel in the candidate's own map,
+because a reprojected point is splatted onto the 2x2 pixels around it (up to one pixel from its own
+position) and on a floor seen at a grazing angle depth changes by decimetres per pixel at 320x240. The step term is capped at
 ``step_cap * d`` so that depth discontinuities do not widen it without bound.
 """
 
@@ -47,7 +50,13 @@ class MultiViewSettings(BaseModel):
     min_support: int = Field(default=3, ge=2, description="agreeing candidates (incl. itself) to accept")
     k_sigma: float = Field(default=3.0, gt=0)
     rel_tol: float = Field(default=0.01, ge=0, description="pose/calibration allowance, fraction of d")
-    step_cap: float = Field(default=0.05, ge=0, description="cap of the half-pixel step term, fraction of d")
+    step_cap: float = Field(default=0.05, ge=0, description="cap of the pixel-step term, fraction of d")
+    floor_z_m: float | None = Field(
+        default=0.0, description="world floor height (design.md: z = 0); None disables the floor check"
+    )
+    floor_margin_m: float = Field(
+        default=0.05, ge=0, description="points this far below the floor are impossible"
+    )
     range_min_m: float = Field(default=0.17, ge=0)
     range_max_m: float = Field(default=10.0, gt=0)
     sigma: SigmaModel = SigmaModel()
@@ -55,6 +64,8 @@ class MultiViewSettings(BaseModel):
 
 def reproject(depth_src_m: F32, T_world_src: F64, T_world_dst: F64, intrinsics: Intrinsics) -> F32:
     """Depth of frame ``src`` as seen from the ``dst`` pose, z-buffered (nearest wins), 0 = no point.
+
+    Each point covers the 2x2 pixels around its projection (see the comment below).
 
     Both frames share ``intrinsics`` (whose width/height must match the depth array).
     """
@@ -70,12 +81,18 @@ def reproject(depth_src_m: F32, T_world_src: F64, T_world_dst: F64, intrinsics: 
     zd = pts[2]
     front = zd > 1e-6
     zd = zd[front]
-    ud = np.rint(pts[0, front] / zd * intrinsics.fx + intrinsics.cx).astype(np.int64)
-    vd = np.rint(pts[1, front] / zd * intrinsics.fy + intrinsics.cy).astype(np.int64)
-    inside = (ud >= 0) & (ud < w) & (vd >= 0) & (vd < h)
-    flat = vd[inside] * w + ud[inside]
+    # Splat every point onto the 2x2 pixels around its sub-pixel position: a view closer to the
+    # surface than the source magnifies it, and single-pixel splats would leave it full of gaps.
+    uf = pts[0, front] / zd * intrinsics.fx + intrinsics.cx
+    vf = pts[1, front] / zd * intrinsics.fy + intrinsics.cy
+    u0 = np.floor(uf).astype(np.int64)
+    v0 = np.floor(vf).astype(np.int64)
     out = np.full(h * w, np.inf, dtype=np.float64)
-    np.minimum.at(out, flat, zd[inside])
+    for du in (0, 1):
+        for dv in (0, 1):
+            ud, vd = u0 + du, v0 + dv
+            inside = (ud >= 0) & (ud < w) & (vd >= 0) & (vd < h)
+            np.minimum.at(out, vd[inside] * w + ud[inside], zd[inside])
     out[~np.isfinite(out)] = 0.0
     return out.reshape(h, w).astype(np.float32)
 
@@ -96,7 +113,7 @@ def local_step(depth_m: F32) -> F32:
 
 def tolerance(depth_m: F32, step_m: F32, settings: MultiViewSettings) -> F32:
     """Consistency tolerance per pixel for candidates of depth ``depth_m`` (see module docstring)."""
-    step = np.minimum(0.5 * step_m, settings.step_cap * depth_m)
+    step = np.minimum(step_m, settings.step_cap * depth_m)
     tol: F32 = (settings.k_sigma * settings.sigma(depth_m) + settings.rel_tol * depth_m + step).astype(
         np.float32
     )
@@ -121,8 +138,32 @@ def consensus(current_m: F32, candidates_m: Sequence[F32], settings: MultiViewSe
     return np.where(ok, ref, 0.0).astype(np.float32)
 
 
-def _gate_range(depth_m: F32, settings: MultiViewSettings) -> F32:
+def below_floor(
+    depth_m: F32, T_world_camera: F64, intrinsics: Intrinsics, settings: MultiViewSettings
+) -> npt.NDArray[np.bool_]:
+    """Pixels whose measured point lies more than ``floor_margin_m`` below the floor plane.
+
+    Such points cannot be real geometry for a robot on the floor: they are mirror images in a glossy
+    floor (the reflection of the ceiling or of obstacles), which are multi-view *consistent* (a planar
+    mirror creates a rigid virtual scene), so the reprojection check alone would keep them.
+    """
+    h, w = depth_m.shape
+    if settings.floor_z_m is None:
+        return np.zeros((h, w), dtype=bool)
+    v, u = np.mgrid[0:h, 0:w]
+    ray_z = (
+        T_world_camera[2, 0] * (u - intrinsics.cx) / intrinsics.fx
+        + T_world_camera[2, 1] * (v - intrinsics.cy) / intrinsics.fy
+        + T_world_camera[2, 2]
+    )
+    z_world = T_world_camera[2, 3] + depth_m * ray_z
+    out: npt.NDArray[np.bool_] = (depth_m > 0) & (z_world < settings.floor_z_m - settings.floor_margin_m)
+    return out
+
+
+def _gate(depth_m: F32, T_world_camera: F64, intrinsics: Intrinsics, settings: MultiViewSettings) -> F32:
     inside = (depth_m >= settings.range_min_m) & (depth_m <= settings.range_max_m)
+    inside &= ~below_floor(depth_m, T_world_camera, intrinsics, settings)
     return np.where(inside, depth_m, 0.0).astype(np.float32)
 
 
@@ -143,8 +184,8 @@ def multiview_reference(
 
     Uses the frames ``index + k * stride`` for ``k`` in ``-past_frames .. future_frames`` that exist:
     consecutive frames at 30 FPS are a few centimetres apart, too little parallax to tell an artifact
-    that moves with the camera from geometry, so the buffer is strided. Depth outside the range gate
-    counts as no measurement.
+    that moves with the camera from geometry, so the buffer is strided. Depth outside the range gate,
+    and points below the floor (``below_floor``), count as no measurement.
     """
     s = settings or MultiViewSettings()
     if len(depths_m) != len(poses):
@@ -155,6 +196,9 @@ def multiview_reference(
     for j in (index, *buffer):
         check_depth(depths_m[j], f"depth[{j}]")
         check_pose(poses[j], f"pose[{j}]")
-    current = _gate_range(depths_m[index], s)
-    cands = [reproject(_gate_range(depths_m[j], s), poses[j], poses[index], intrinsics) for j in buffer]
+    current = _gate(depths_m[index], poses[index], intrinsics, s)
+    cands = [
+        reproject(_gate(depths_m[j], poses[j], intrinsics, s), poses[j], poses[index], intrinsics)
+        for j in buffer
+    ]
     return consensus(current, cands, s)

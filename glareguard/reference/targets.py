@@ -49,7 +49,8 @@ def soft_target(depth_m: F32, reference_m: F32, sigma: SigmaModel | None = None)
     sig = (sigma or SigmaModel())(reference_m)
     both = (depth_m > 0) & (reference_m > 0)
     err = np.abs(depth_m - reference_m)
-    out = np.where(both, np.exp(-err / sig), 0.0)
+    ratio = np.divide(err, sig, out=np.full_like(err, np.inf), where=both & (sig > 0))
+    out = np.where(both, np.exp(-ratio), 0.0)
     return out.astype(np.float32)
 
 

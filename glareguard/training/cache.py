@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError, RecordingError
-from glareguard.reference.multiview import MultiViewSettings, multiview_reference
+from glareguard.reference.multiview import MultiViewSettings, below_floor, multiview_reference
 from glareguard.reference.sigma import SigmaModel
 from glareguard.reference.targets import binary_target, soft_target, target_weight
 from glareguard.reference.temporal import TemporalSettings, temporal_reference
@@ -123,6 +123,10 @@ def build_cache(
             )
         tgt[i] = soft_target(depth[i], ref, sig) if target == "soft" else binary_target(depth[i], ref, sig)
         wgt[i] = target_weight(depth[i], ref).astype(np.uint8)
+        # a measurement below the floor is impossible geometry: unreliable even without a reference
+        impossible = below_floor(depth[i], seq.poses[i], small_k, mv)
+        tgt[i][impossible] = 0.0
+        wgt[i][impossible] = 1
         if progress is not None:
             progress(1)
     out = out_dir / seq.name

@@ -26,7 +26,7 @@ from services.fusion.degraded import DegradedMonitor
 from services.fusion.grid import RollingGrid
 from services.fusion.inflation import Inflater, inflate_numpy
 from services.fusion.kernels import rgf_frame_kernel
-from services.fusion.projection import check_camera_pose, check_depth, check_reliability
+from services.fusion.projection import check_camera_pose, check_depth, check_depth_and_reliability
 from services.fusion.rgf import FrameCounts, FrameParams, frame_params, rgf_numpy
 from services.fusion.settings import FusionSettings, RgfMode
 
@@ -149,15 +149,15 @@ class CostmapEngine:
         ``reliability`` float32 (H, W) in [0, 1], required for ``drm_rgf`` and ignored by baselines;
         ``robot_xy_m`` centre of the rolling window (default: the camera's x, y).
         """
-        depth = check_depth(depth_m, self.intrinsics)
-        pose = check_camera_pose(T_world_camera)
         rel: F32
         if self.method == "drm_rgf":
             if reliability is None:
                 raise InputError("method drm_rgf needs a reliability map (float32 (H, W) in [0, 1])")
-            rel = check_reliability(reliability, self.intrinsics)
+            depth, rel = check_depth_and_reliability(depth_m, reliability, self.intrinsics)
         else:
+            depth = check_depth(depth_m, self.intrinsics)
             rel = self._ones()
+        pose = check_camera_pose(T_world_camera)
         centre = _check_robot_xy(robot_xy_m)
         if centre is None:
             centre = (float(pose[0, 3]), float(pose[1, 3]))

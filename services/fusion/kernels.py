@@ -84,34 +84,49 @@ def rgf_frame_kernel(
     n_valid = 0
     n_low_valid = 0
     n_low_all = 0
+    bwx = np.empty(w, np.float64)
+    bwy = np.empty(w, np.float64)
+    bwz = np.empty(w, np.float64)
+    brng2 = np.empty(w, np.float64)
+    bok = np.empty(w, np.bool_)
+    bcol = np.empty(w, np.int64)
+    brow = np.empty(w, np.int64)
     for v in range(h):
         yf = (v - cy) / fy
+        # Pass 1 (branch-free, vectorisable): gate and world coordinates of the row.
         for u in range(w):
             r_u = rel[v, u]
+            d32 = depth[v, u]
+            valid = (d32 > 0.0) & (d32 >= range_min) & (d32 <= range_max)
             low = r_u < tau_r
             n_low_all += low
-            d32 = depth[v, u]
-            if not (d32 > 0.0 and d32 >= range_min and d32 <= range_max):
-                accepted[v, u] = 0.0
-                continue
-            n_valid += 1
-            n_low_valid += low
-            if not r_u >= gate:
-                accepted[v, u] = 0.0
-                continue
-            accepted[v, u] = d32
+            n_valid += valid
+            n_low_valid += valid & low
+            ok = valid & (r_u >= gate)
+            accepted[v, u] = d32 if ok else np.float32(0.0)
             d = np.float64(d32)
             x = xfs[u] * d
             y = yf * d
             z = d
-            wz = t20 * x + t21 * y + t22 * z + t23
+            bwz[u] = t20 * x + t21 * y + t22 * z + t23
+            bwx[u] = t00 * x + t01 * y + t02 * z + t03
+            bwy[u] = t10 * x + t11 * y + t12 * z + t13
+            brng2[u] = x * x + y * y + z * z
+            bcol[u] = math.floor(bwx[u] * inv_res)
+            brow[u] = math.floor(bwy[u] * inv_res)
+            bok[u] = ok
+        # Pass 2: binning and ray targets of the accepted pixels.
+        for u in range(w):
+            if not bok[u]:
+                continue
+            wz = bwz[u]
             if wz > z_hi:
                 continue
-            wx = t00 * x + t01 * y + t02 * z + t03
-            wy = t10 * x + t11 * y + t12 * z + t13
-            rng2 = x * x + y * y + z * z
-            col = math.floor(wx * inv_res) - origin_ix
-            row = math.floor(wy * inv_res) - origin_iy
+            wx = bwx[u]
+            wy = bwy[u]
+            rng2 = brng2[u]
+            col = bcol[u] - origin_ix
+            row = brow[u] - origin_iy
             inside = row >= 0 and row < rows and col >= 0 and col < cols
             if rng2 <= clear_r2:
                 if inside:
@@ -131,7 +146,7 @@ def rgf_frame_kernel(
             if inside:
                 if wz >= z_lo:
                     if rng2 <= mark_r2:
-                        sum_w[row, col] += np.float64(r_u) if use_weight else 1.0
+                        sum_w[row, col] += np.float64(rel[v, u]) if use_weight else 1.0
                         n_ent[row, col] += 1
                         flags[row, col] |= HAS_MARK
                 elif rng2 <= clear_r2:

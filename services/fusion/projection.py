@@ -49,6 +49,31 @@ def _first_bad_unit(values: F32) -> tuple[int, int]:
     return 0, -1
 
 
+@numba.njit(cache=True, nogil=True)
+def _any_bad_pair(depth: F32, rel: F32) -> bool:
+    """True if a depth is NaN/inf/negative or a reliability NaN/inf/outside [0, 1] (branch-free scan)."""
+    d = depth.ravel()
+    r = rel.ravel()
+    bad = 0
+    for i in range(d.size):
+        dv = d[i]
+        rv = r[i]
+        ok = (dv >= 0.0) & (dv < np.inf) & (rv >= 0.0) & (rv <= 1.0)
+        bad |= not ok
+    return bad != 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _any_bad_depth(depth: F32) -> bool:
+    """True if any depth is NaN, inf or negative (branch-free scan; details come from _first_bad_depth)."""
+    d = depth.ravel()
+    bad = 0
+    for i in range(d.size):
+        dv = d[i]
+        bad |= not ((dv >= 0.0) & (dv < np.inf))
+    return bad != 0
+
+
 def _as_float32_image(arr: object, name: str, shape: tuple[int, int]) -> F32:
     if not isinstance(arr, np.ndarray):
         raise InputError(f"{name} must be a numpy array, got {type(arr).__name__}")
@@ -62,6 +87,8 @@ def _as_float32_image(arr: object, name: str, shape: tuple[int, int]) -> F32:
 def check_depth(depth: object, intrinsics: Intrinsics) -> F32:
     """Return ``depth`` as contiguous float32 (H, W) or raise ``InputError`` saying what is wrong."""
     out = _as_float32_image(depth, "depth_m", intrinsics.shape)
+    if not _any_bad_depth(out):
+        return out
     kind, idx = _first_bad_depth(out)
     if kind:
         row, col = divmod(idx, intrinsics.width)
@@ -79,6 +106,19 @@ def check_reliability(reliability: object, intrinsics: Intrinsics) -> F32:
         what = "NaN or inf" if kind == 1 else f"{float(out.flat[idx])}, outside [0, 1]"
         raise InputError(f"reliability is {what} at pixel (row {row}, col {col})")
     return out
+
+
+def check_depth_and_reliability(
+    depth: object, reliability: object, intrinsics: Intrinsics
+) -> tuple[F32, F32]:
+    """``check_depth`` and ``check_reliability`` in one pass over the pixels (same errors, same messages)."""
+    d = _as_float32_image(depth, "depth_m", intrinsics.shape)
+    r = _as_float32_image(reliability, "reliability", intrinsics.shape)
+    if _any_bad_pair(d, r):
+        # Let the single-image checks produce the message (depth problems are reported first).
+        check_depth(d, intrinsics)
+        check_reliability(r, intrinsics)
+    return d, r
 
 
 def check_camera_pose(pose: object) -> F64:

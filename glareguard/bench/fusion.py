@@ -1,0 +1,258 @@
+"""``glareguard bench fusion``: per-frame costmap update time of RGF against its numpy reference and peers.
+
+All methods run on the same pre-rendered 848x480 frames (the simulator's corridor scene at glare L2
+along a collision-free trajectory), one after another in one process:
+
+* ``rgf``: ``CostmapEngine.update`` with the numba kernel: input checks, window shift, projection,
+  binning, rays, EMA, hysteresis, Nav2 inflation and the snapshot copies (the whole service step);
+* ``rgf_numpy``: the same update with the plain-numpy reference (identical maps, checked at the end);
+* ``open3d_tsdf``: Open3D 0.19 ``ScalableTSDFVolume.integrate`` (voxel 0.05 m, truncation 0.15 m, depth
+  truncated at the 10 m sensor range that RGF also consumes), RGBD images prepared outside the timed
+  call; ``open3d_tsdf_5m`` the same with depth truncated at the 5 m mark range (less work for Open3D);
+* ``octomap``: pyoctomap ``OcTree.insertPointCloud`` (0.05 m, max range 5 m) of the frame's valid points
+  in the world frame, subsampled on a pixel stride to about 50k points, on fewer frames (it is slow).
+
+The reliability fed to RGF is an oracle stand-in for DRM-Net output: R = exp(-|D - D*| / sigma(D*)) from
+the simulator's clean depth, sigma = 0.01 + 0.005 D*^2 m, 0 for holes; its values only steer which pixels
+pass the gate, not the work per pixel. Peers that are not installed are reported as skipped, never
+estimated. Run with OPENBLAS_NUM_THREADS=1 and OMP_NUM_THREADS=1 (the command sets both for its
+children and the peer imports); every kernel here is single-threaded.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from glareguard.camera import D435_848x480, Intrinsics
+from services.fusion.engine import CostmapEngine
+from services.fusion.settings import FusionSettings
+
+F32 = npt.NDArray[np.float32]
+F64 = npt.NDArray[np.float64]
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class BenchFrame:
+    """One input frame: rgb uint8 (H, W, 3), depth float32 (H, W) m, reliability float32, pose (4, 4)."""
+
+    rgb: npt.NDArray[np.uint8]
+    depth_m: F32
+    reliability: F32
+    T_world_camera: F64
+
+
+def oracle_reliability(depth_m: F32, depth_gt_m: F32) -> F32:
+    """Stand-in reliability exp(-|D - D*| / (0.01 + 0.005 D*^2)); 0 where D or D* is missing."""
+    d = depth_m.astype(np.float64)
+    g = depth_gt_m.astype(np.float64)
+    sigma = 0.01 + 0.005 * g * g
+    r = np.exp(-np.abs(d - g) / sigma)
+    r[(d <= 0.0) | (g <= 0.0)] = 0.0
+    return r.astype(np.float32)
+
+
+def make_frames(
+    n_frames: int, seed: int = 0, scene: str = "corridor", glare: str = "L2", progress: Progress | None = None
+) -> list[BenchFrame]:
+    """Render ``n_frames`` deterministic frames with the simulator (848x480)."""
+    from glareguard.sim import Simulator, make_scene
+    from glareguard.sim.trajectory import make_trajectory
+
+    sc = make_scene(scene, seed)
+    sim = Simulator(sc, glare, intrinsics=D435_848x480, seed=seed)
+    traj = make_trajectory(sc, n_frames, seed=seed)
+    frames: list[BenchFrame] = []
+    for i in range(n_frames):
+        x, y, yaw = (float(v) for v in traj.poses[i])
+        f = sim.render(sim.camera_pose(x, y, yaw))
+        frames.append(
+            BenchFrame(f.rgb, f.depth_m, oracle_reliability(f.depth_m, f.depth_gt_m), f.T_world_camera)
+        )
+        if progress:
+            progress("render", i + 1, n_frames)
+    return frames
+
+
+def summarize(times_s: Sequence[float]) -> dict[str, float]:
+    """median/p99/mean in milliseconds of per-frame times (seconds)."""
+    ms = np.asarray(times_s, np.float64) * 1e3
+    return {
+        "median_ms": float(np.median(ms)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "mean_ms": float(ms.mean()),
+        "frames": len(ms),
+    }
+
+
+def time_engine(
+    frames: Sequence[BenchFrame],
+    intrinsics: Intrinsics,
+    backend: str,
+    settings: FusionSettings | None = None,
+    progress: Progress | None = None,
+) -> tuple[list[float], CostmapEngine]:
+    """Per-frame seconds of ``CostmapEngine.update`` over ``frames`` (after one untimed warm-up engine)."""
+    cfg = settings or FusionSettings()
+    warm = CostmapEngine(cfg, intrinsics, backend=backend)  # type: ignore[arg-type]
+    warm.update(frames[0].depth_m, frames[0].T_world_camera, frames[0].reliability)
+    eng = CostmapEngine(cfg, intrinsics, backend=backend)  # type: ignore[arg-type]
+    times: list[float] = []
+    for i, f in enumerate(frames):
+        t0 = time.perf_counter()
+        eng.update(f.depth_m, f.T_world_camera, f.reliability)
+        times.append(time.perf_counter() - t0)
+        if progress:
+            progress(f"rgf ({backend})", i + 1, len(frames))
+    return times, eng
+
+
+def time_open3d(
+    frames: Sequence[BenchFrame],
+    intrinsics: Intrinsics,
+    depth_trunc_m: float = 5.0,
+    progress: Progress | None = None,
+) -> tuple[list[float], str]:
+    """Per-frame seconds of Open3D ScalableTSDFVolume.integrate; raises ImportError when missing."""
+    import open3d as o3d
+
+    k = intrinsics
+    cam = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+    vol = o3d.pipelines.integration.ScalableTSDFVolume(
+        voxel_length=0.05, sdf_trunc=0.15, color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8
+    )
+    rgbds = [
+        o3d.geometry.RGBDImage.create_from_color_and_depth(
+            o3d.geometry.Image(np.ascontiguousarray(f.rgb)),
+            o3d.geometry.Image(np.ascontiguousarray(f.depth_m)),
+            depth_scale=1.0,
+            depth_trunc=depth_trunc_m,
+            convert_rgb_to_intensity=False,
+        )
+        for f in frames
+    ]
+    extr = [np.linalg.inv(f.T_world_camera) for f in frames]
+    vol.integrate(rgbds[0], cam, extr[0])  # warm-up (allocation), then a fresh volume is timed
+    vol = o3d.pipelines.integration.ScalableTSDFVolume(
+        voxel_length=0.05, sdf_trunc=0.15, color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8
+    )
+    times: list[float] = []
+    for i, (rgbd, e) in enumerate(zip(rgbds, extr, strict=True)):
+        t0 = time.perf_counter()
+        vol.integrate(rgbd, cam, e)
+        times.append(time.perf_counter() - t0)
+        if progress:
+            progress("open3d", i + 1, len(frames))
+    n_points = len(vol.extract_point_cloud().points)
+    if n_points == 0:
+        raise RuntimeError("Open3D integrate produced an empty volume (0.20.x does; use 0.19.0)")
+    return times, str(o3d.__version__)
+
+
+def world_points(f: BenchFrame, intrinsics: Intrinsics, stride: int, max_range_m: float) -> F64:
+    """float64 (N, 3) world points of the valid pixels on a ``stride`` x ``stride`` pixel lattice."""
+    k = intrinsics
+    d = f.depth_m[::stride, ::stride].astype(np.float64)
+    v, u = np.mgrid[0 : k.height : stride, 0 : k.width : stride]
+    ok = (d > 0.0) & (d <= max_range_m)
+    z = d[ok]
+    x = (u[ok] - k.cx) / k.fx * z
+    y = (v[ok] - k.cy) / k.fy * z
+    pts = np.stack([x, y, z, np.ones_like(z)], axis=1) @ f.T_world_camera.T
+    return np.ascontiguousarray(pts[:, :3])
+
+
+def time_octomap(
+    frames: Sequence[BenchFrame],
+    intrinsics: Intrinsics,
+    stride: int = 2,
+    max_range_m: float = 5.0,
+    progress: Progress | None = None,
+) -> tuple[list[float], float, str]:
+    """Per-frame seconds of OcTree.insertPointCloud and the mean points per frame; ImportError if missing."""
+    import pyoctomap
+
+    tree = pyoctomap.OcTree(0.05)
+    clouds = [world_points(f, intrinsics, stride, max_range_m) for f in frames]
+    times: list[float] = []
+    for i, (f, pts) in enumerate(zip(frames, clouds, strict=True)):
+        origin = np.ascontiguousarray(f.T_world_camera[:3, 3])
+        t0 = time.perf_counter()
+        tree.insertPointCloud(pts, origin, max_range_m)
+        times.append(time.perf_counter() - t0)
+        if progress:
+            progress("octomap", i + 1, len(frames))
+    version = str(getattr(pyoctomap, "__version__", "unknown"))
+    return times, float(np.mean([len(c) for c in clouds])), version
+
+
+def run_fusion_bench(
+    n_frames: int = 100, octomap_frames: int = 10, seed: int = 0, progress: Progress | None = None
+) -> dict[str, Any]:
+    """Run every method on the same frames; returns the JSON-ready result dict."""
+    intr = D435_848x480
+    frames = make_frames(n_frames, seed=seed, progress=progress)
+    results: dict[str, Any] = {}
+    rgf_t, eng_a = time_engine(frames, intr, "numba", progress=progress)
+    results["rgf"] = summarize(rgf_t)
+    np_t, eng_b = time_engine(frames, intr, "numpy", progress=progress)
+    results["rgf_numpy"] = summarize(np_t)
+    identical = bool(
+        np.array_equal(eng_a._p, eng_b._p)
+        and np.array_equal(eng_a._state, eng_b._state)
+        and np.array_equal(eng_a._costs, eng_b._costs)
+    )
+    # Headline: depth truncated at the sensor range (10 m, Table II), the depth RGF consumes; the 5 m
+    # variant (the mark range) is reported beside it so the comparison does not hinge on that choice.
+    for name, trunc in (("open3d_tsdf", FusionSettings().sensor.range_max_m), ("open3d_tsdf_5m", 5.0)):
+        try:
+            o3d_t, o3d_version = time_open3d(frames, intr, depth_trunc_m=trunc, progress=progress)
+            results[name] = {**summarize(o3d_t), "version": o3d_version, "depth_trunc_m": trunc}
+        except ImportError as exc:
+            results[name] = {"skipped": f"open3d not installed ({exc})"}
+        except RuntimeError as exc:
+            results[name] = {"skipped": str(exc)}
+    try:
+        n_oct = max(1, min(octomap_frames, len(frames)))
+        oc_t, pts, oc_version = time_octomap(frames[:n_oct], intr, progress=progress)
+        results["octomap"] = {**summarize(oc_t), "points_per_frame": pts, "version": oc_version}
+    except ImportError as exc:
+        results["octomap"] = {"skipped": f"pyoctomap not installed ({exc})"}
+    out: dict[str, Any] = {"frames": n_frames, "results": results}
+    o3d_res = results["open3d_tsdf"]
+    rgf_med = results["rgf"]["median_ms"]
+    out["rgf_speedup_vs_open3d"] = o3d_res["median_ms"] / rgf_med if "median_ms" in o3d_res else None
+    o3d_5 = results["open3d_tsdf_5m"]
+    out["rgf_speedup_vs_open3d_5m"] = o3d_5["median_ms"] / rgf_med if "median_ms" in o3d_5 else None
+    out["rgf_speedup_vs_numpy"] = results["rgf_numpy"]["median_ms"] / rgf_med
+    out["identical_maps_numba_numpy"] = identical
+    out["goal"] = {
+        "rgf_median_ms_max": 2.5,
+        "min_speedup_vs_open3d": 4.0,
+        "met": bool(
+            rgf_med <= 2.5
+            and out["rgf_speedup_vs_open3d"] is not None
+            and out["rgf_speedup_vs_open3d"] >= 4.0
+        ),
+    }
+    out["final_map"] = {
+        "occupied_cells": int(np.count_nonzero(eng_a._state == 1)),
+        "free_cells": int(np.count_nonzero(eng_a._state == 0)),
+    }
+    out["environment"] = {
+        "input": f"simulator corridor L2, seed {seed}, 848x480",
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+        "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
+        "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS"),
+    }
+    return out

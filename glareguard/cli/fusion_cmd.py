@@ -24,7 +24,14 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TaskID,
+            TextColumn,
+            TimeRemainingColumn,
+        )
         from rich.table import Table
 
         from glareguard.bench.fusion import run_fusion_bench
@@ -37,7 +44,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             TimeRemainingColumn(),
             console=console,
         ) as bar:
-            tasks: dict[str, int] = {}
+            tasks: dict[str, TaskID] = {}
 
             def progress(stage: str, done: int, total: int) -> None:
                 if stage not in tasks:

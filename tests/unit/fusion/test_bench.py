@@ -1,0 +1,93 @@
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from glareguard.bench.fusion import BenchFrame, oracle_reliability, summarize, time_engine, world_points
+
+from .helpers import TINY, level_pose
+
+
+def test_oracle_reliability_hand_values() -> None:
+    d = np.array([[2.0, 2.0, 0.0, 1.0]], np.float32)
+    g = np.array([[2.0, 2.03, 2.0, 0.0]], np.float32)
+    r = oracle_reliability(d, g)
+    # sigma(2.03) = 0.01 + 0.005 * 2.03^2 = 0.0306045; exp(-0.03 / 0.0306045) = 0.37525...
+    sigma = 0.01 + 0.005 * float(np.float32(2.03)) ** 2
+    want = math.exp(-abs(2.0 - float(np.float32(2.03))) / sigma)
+    assert r[0, 0] == 1.0
+    assert r[0, 1] == pytest.approx(want, rel=1e-6)
+    assert r[0, 2] == 0.0 and r[0, 3] == 0.0
+
+
+def test_summarize() -> None:
+    s = summarize([0.001, 0.002, 0.003])
+    assert s["median_ms"] == pytest.approx(2.0)
+    assert s["frames"] == 3
+    assert s["p99_ms"] == pytest.approx(2.98)
+
+
+def test_world_points_of_a_known_pixel() -> None:
+    depth = np.zeros(TINY.shape, np.float32)
+    depth[6, 8] = 2.0
+    f = BenchFrame(
+        np.zeros((*TINY.shape, 3), np.uint8), depth, np.ones(TINY.shape, np.float32), level_pose(1, 2, 0.5)
+    )
+    pts = world_points(f, TINY, stride=2, max_range_m=5.0)
+    np.testing.assert_allclose(pts, [[3.0, 2.0, 0.5]], atol=1e-12)
+
+
+def test_time_engine_runs_every_frame() -> None:
+    rng = np.random.default_rng(0)
+    frames = [
+        BenchFrame(
+            np.zeros((*TINY.shape, 3), np.uint8),
+            rng.uniform(0.2, 6.0, TINY.shape).astype(np.float32),
+            rng.random(TINY.shape).astype(np.float32),
+            level_pose(0.1 * i, 0.0, 0.3),
+        )
+        for i in range(3)
+    ]
+    times, eng = time_engine(frames, TINY, "numba")
+    assert len(times) == 3 and all(t > 0 for t in times)
+    assert eng.frame_index == 3
+
+
+@pytest.mark.slow
+def test_bench_cli_writes_json(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "glareguard",
+            "bench",
+            "fusion",
+            "--out",
+            str(out),
+            "--frames",
+            "2",
+            "--octomap-frames",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["frames"] == 2
+    res = data["results"]
+    assert set(res) >= {"rgf", "rgf_numpy", "open3d_tsdf", "octomap"}
+    assert res["rgf"]["median_ms"] > 0 and res["rgf_numpy"]["p99_ms"] > 0
+    for peer in ("open3d_tsdf", "octomap"):
+        assert "median_ms" in res[peer] or "skipped" in res[peer]
+    assert data["identical_maps_numba_numpy"] is True
+    assert "rgf vs open3d" in proc.stdout

@@ -140,49 +140,48 @@ def record_cmd(
 
 
 def bridge_cmd(
-    robot: Annotated[str, typer.Option(help="robot id to relay")] = "robot",
-    settings: Annotated[
-        Path | None, typer.Option(help="RosSettings YAML (domain_id, namespace, topics...)")
-    ] = None,
-    set_: Annotated[list[str] | None, typer.Option("--set", help="override, e.g. domain_id=3")] = None,
-    bus_connect: Annotated[
-        list[str] | None, typer.Option(help="glareguard bus endpoint (repeatable)")
+    config: Annotated[Path | None, typer.Option(help="relay settings, e.g. deploy/ros-bridge.yaml")] = None,
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="override, e.g. ros.domain_id=3 (repeatable)")
     ] = None,
     foxglove: Annotated[bool, typer.Option(help="also serve the Foxglove live view")] = False,
-    foxglove_port: Annotated[int, typer.Option(help="Foxglove WebSocket port")] = 8765,
     record: Annotated[Path | None, typer.Option(help="also record everything to this MCAP file")] = None,
     duration_s: Annotated[float | None, typer.Option(help="stop after this long (default: Ctrl-C)")] = None,
 ) -> None:
     """Relay a robot's costmap and slow-down to ROS 2 (rmw_zenoh), optionally to Foxglove and MCAP."""
-    from contextlib import ExitStack
+    from typing import Any
 
-    from glareguard.interop.relay import BusRelay
-    from glareguard.ros.bridge import RosBridge
-    from glareguard.ros.settings import RosSettings
+    from glareguard.interop.relay import RelaySettings, run_relay
     from glareguard.settings import load_settings
 
-    ros_settings = load_settings(RosSettings, settings, ["enabled=true", *(set_ or [])])
+    overrides = ["ros.enabled=true", *(set_ or [])]  # the point of this command; --set ros.enabled=false to drop it
+    if foxglove:
+        overrides.append("foxglove.enabled=true")
+    if record is not None:
+        overrides.append(f"record={record}")
+    settings = load_settings(RelaySettings, config, overrides)
+    if (
+        settings.bus.config_file is not None
+        and not settings.bus.config_file.is_absolute()
+        and config is not None
+    ):
+        settings.bus.config_file = (config.parent / settings.bus.config_file).resolve()
+    if settings.foxglove.enabled or settings.record is not None:
+        _need("foxglove")
     stop = _stop_event(duration_s)
-    with ExitStack() as stack:
-        bus = stack.enter_context(_bus(bus_connect, None, "client"))
-        ros = stack.enter_context(RosBridge(ros_settings))
-        view = rec = None
-        if foxglove or record is not None:
-            _need("foxglove")
-            from glareguard.interop.foxglove_view import FoxgloveView
 
-            if foxglove:
-                view = stack.enter_context(FoxgloveView(port=foxglove_port))
-            if record is not None:
-                rec = stack.enter_context(FoxgloveView(serve=False, mcap_path=record))
-        relay = BusRelay(bus, robot, ros=ros, view=view, record=rec)
+    def ready(relay: Any, ros: Any, view: Any) -> None:
+        where = [f"ROS domain {settings.ros.domain_id}: {ros.costmap_key}"] if ros is not None else []
+        if view is not None:
+            where.append(f"Foxglove ws://{settings.foxglove.host}:{view.port}")
+        if settings.record is not None:
+            where.append(f"MCAP {settings.record}")
         console.print(
-            f"relaying glareguard/{robot} -> ROS domain {ros_settings.domain_id}: {ros.costmap_key}, {ros.speed_limit_key}"
-            + (f"; Foxglove ws://127.0.0.1:{view.port}" if view is not None else "")
+            f"relaying glareguard/{settings.robot_id} -> " + "; ".join(where or ["nothing (all sinks off)"])
         )
-        relay.run(stop)
-        relay.close()
-    console.print(f"relayed: {json.dumps(relay.relayed)}")
+
+    counts = run_relay(settings, stop, on_ready=ready)
+    console.print(f"relayed: {json.dumps(counts)}")
 
 
 def graph_cmd(

@@ -23,16 +23,39 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 
+from glareguard.bus.settings import BusSettings
 from glareguard.bus.transport import Subscription, Transport
 from glareguard.errors import RecordingError, SchemaError
 from glareguard.interop.foxglove_view import FoxgloveView
 from glareguard.ros import messages as rosmsg
 from glareguard.ros.bridge import RosBridge
+from glareguard.ros.settings import RosSettings
 from schemas import codec, keys
 from schemas.messages import Costmap, ReliabilityMap, SlowdownTrigger
 
 BUS_ENCODING = "msgpack"
+
+
+class FoxgloveSettings(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    enabled: bool = False
+    host: str = "127.0.0.1"
+    port: int = Field(default=8765, ge=0, le=65535)
+
+
+class RelaySettings(BaseModel):
+    """The relay service (``deploy/ros-bridge.yaml``): which robot, which bus, which sinks."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    robot_id: str = "robot"
+    bus: BusSettings = Field(default_factory=BusSettings)
+    ros: RosSettings = Field(default_factory=RosSettings)
+    foxglove: FoxgloveSettings = Field(default_factory=FoxgloveSettings)
+    record: Path | None = Field(default=None, description="MCAP file to record everything to")
 
 
 class BusRelay:
@@ -137,6 +160,28 @@ class BusRelay:
         for sub in self._subs.values():
             sub.close()
         self._subs.clear()
+
+
+def run_relay(settings: RelaySettings, stop: threading.Event, on_ready: Any = None) -> dict[str, int]:
+    """Open the bus and the enabled sinks, relay until ``stop``; returns the message counts."""
+    from contextlib import ExitStack
+
+    from glareguard.bus import open_transport
+
+    with ExitStack() as stack:
+        bus = stack.enter_context(open_transport(settings.bus))
+        ros = stack.enter_context(RosBridge(settings.ros)) if settings.ros.enabled else None
+        view = rec = None
+        if settings.foxglove.enabled:
+            view = stack.enter_context(FoxgloveView(host=settings.foxglove.host, port=settings.foxglove.port))
+        if settings.record is not None:
+            rec = stack.enter_context(FoxgloveView(serve=False, mcap_path=settings.record))
+        relay = BusRelay(bus, settings.robot_id, ros=ros, view=view, record=rec)
+        stack.callback(relay.close)
+        if on_ready is not None:
+            on_ready(relay, ros, view)
+        relay.run(stop)
+        return dict(relay.relayed)
 
 
 def iter_bus_messages(path: Path) -> Iterator[tuple[str, int, bytes]]:

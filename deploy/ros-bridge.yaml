@@ -1,0 +1,26 @@
+# ROS 2 / Foxglove relay: `glareguard ros bridge --config deploy/ros-bridge.yaml`
+# Subscribes glareguard/<robot_id>/{costmap,slowdown,reliability} and republishes them.
+robot_id: robot
+bus:
+  config_file: zenoh.json5
+  mode: peer
+  listen: ["tcp/127.0.0.1:0"]
+  connect: ["tcp/127.0.0.1:7447"]
+ros:
+  enabled: true
+  domain_id: 0                 # ROS_DOMAIN_ID of the Nav2 side
+  namespace: /                 # e.g. /robot1: topics become /robot1/glareguard/costmap, /robot1/speed_limit
+  node_name: glareguard
+  costmap_topic: glareguard/costmap   # nav_msgs/OccupancyGrid, transient local (latest map for late joiners)
+  speed_limit_topic: speed_limit      # nav2_msgs/SpeedLimit, what controller_server subscribes by default
+  frame_id: map                # header.frame_id of both messages: the TF frame of the costmap's world plane
+  distro: jazzy                # jazzy (RIHS01 type hashes in keys) | humble (TypeHashNotSupported)
+  attachment_format: jazzy     # jazzy (rmw_zenoh_cpp >= 0.2.4) | keyed (0.2.0 - 0.2.3)
+  slow_down_percent: 30.0      # SpeedLimit while degraded; 0 (= no limit) when it clears
+  connect: ["tcp/127.0.0.1:7447"]     # the ROS side's rmw_zenohd router
+  listen: []
+foxglove:
+  enabled: false
+  host: 127.0.0.1
+  port: 8765
+record: null                   # or a .mcap path

@@ -8,11 +8,11 @@ messages and flows a router sees for it:
 ==========  ==================================================================================
 verb        messages at the router (flow)
 ==========  ==================================================================================
-publish     ``put`` in; ``declare_subscriber`` out (so the client learns somebody listens)
+publish     ``put`` in; ``declare_subscriber`` out (robot-wide, see ``ROBOT_WIDE``)
 subscribe   ``declare_subscriber`` in; ``put`` out
 queryable   ``declare_queryable`` in; ``query`` out; ``reply`` in
 query       ``query`` in; ``reply`` out; ``declare_queryable`` out
-token       ``liveliness_token`` in; ``declare_liveliness_subscriber`` out
+token       ``liveliness_token`` in; ``declare_liveliness_subscriber`` out (robot-wide)
 watch       ``declare_liveliness_subscriber`` and ``liveliness_query`` in; ``liveliness_token`` and
             ``reply`` out
 ==========  ==================================================================================
@@ -47,6 +47,16 @@ VERB_MESSAGES: dict[Verb, tuple[tuple[Flow, str], ...]] = {
         ("egress", "reply"),
     ),
 }
+
+# Declarations a router passes *to* a publisher only tell it that somebody listens (zenoh drops puts
+# nobody subscribes to at the publisher). Subscribers may declare a wider key than the one published
+# (``status/*`` for ``status/fusion``), and a rule covers a declaration only when the declaration is
+# included in the rule's key, so these advisory messages are allowed on the robot's whole key space.
+# Measured: with them limited to the published key, only the first heartbeat ever reached a
+# ``status/*`` subscriber.
+ROBOT_WIDE: frozenset[tuple[Flow, str]] = frozenset(
+    {("egress", "declare_subscriber"), ("egress", "declare_liveliness_subscriber")}
+)
 
 
 @dataclass(frozen=True)
@@ -154,7 +164,8 @@ def role_rules(role: Role, robots: Iterable[str], rule_prefix: str) -> list[dict
     for verb, suffixes in role.grants.items():
         for flow, message in VERB_MESSAGES[verb]:
             bucket = grouped.setdefault((flow, message), set())
-            bucket.update(robot_key(r, s) for r in robots for s in suffixes)
+            scope = ("**",) if (flow, message) in ROBOT_WIDE else suffixes
+            bucket.update(robot_key(r, s) for r in robots for s in scope)
     return [
         {
             "id": f"{rule_prefix}.{flow}.{message}",

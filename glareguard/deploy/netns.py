@@ -50,7 +50,7 @@ def namespace_support() -> str | None:
         if made.returncode != 0:
             return f"'ip netns add' failed: {made.stderr.strip()}"
         veth = subprocess.run(
-            ["ip", "-n", tag, "link", "add", "a", "type", "veth", "peer", "name", "b"],
+            ["ip", "-n", tag, "link", "add", "ggprobe0", "type", "veth", "peer", "name", "ggprobe1"],
             capture_output=True,
             text=True,
             timeout=10,

@@ -43,12 +43,18 @@ class RobotStats:
     alive: set[str] = field(default_factory=set)
     states: dict[str, str] = field(default_factory=dict)
     first_arrival_s: float | None = None
+    max_interarrival_s: float = 0.0  # longest wait between two costmaps (a stall shows here)
+    slowdown_msgs: int = 0
+    slowdown_active: bool | None = None
+    slowdown_reason: str | None = None
 
     def on_costmap(self, seq: int, stamp_ns: int, size: int, received_ns: int) -> None:
         self.seq.push(seq)
         self.bytes_total += size
         now_s = received_ns / 1e9
         self.first_arrival_s = self.first_arrival_s if self.first_arrival_s is not None else now_s
+        if self.last_arrival_s is not None:
+            self.max_interarrival_s = max(self.max_interarrival_s, now_s - self.last_arrival_s)
         self.last_arrival_s = now_s
         self.latencies_ms.append(max(0.0, (received_ns - stamp_ns) / 1e6))
 
@@ -64,6 +70,12 @@ class RobotStats:
             "bytes_total": self.bytes_total,
             "bytes_per_s": self.bytes_total / span if span > 0 else None,
             "age_s": None if self.last_arrival_s is None else now_s - self.last_arrival_s,
+            "max_interarrival_s": self.max_interarrival_s,
+            "slowdown": {
+                "messages": self.slowdown_msgs,
+                "active": self.slowdown_active,
+                "reason": self.slowdown_reason,
+            },
             "bad_messages": self.bad,
             "latency_ms": {
                 "n": int(lat.size),
@@ -118,6 +130,7 @@ class Watcher:
         self._subs = {r: transport.subscribe(keys.costmap(r), capacity=4096) for r in robot_ids}
         self._status = {r: transport.subscribe(keys.status(r), capacity=256) for r in robot_ids}
         self._alive = {r: transport.liveliness(keys.alive(r)) for r in robot_ids}
+        self._slowdown = {r: transport.subscribe(keys.slowdown(r), capacity=256) for r in robot_ids}
         self.health: dict[str, Any] | None = None
         self.started_s = time.time()
 
@@ -136,7 +149,7 @@ class Watcher:
     def pump(self, timeout_s: float = 0.05) -> int:
         from glareguard.errors import SchemaError
         from schemas import codec, keys
-        from schemas.messages import Heartbeat
+        from schemas.messages import Heartbeat, SlowdownTrigger
 
         handled = 0
         deadline = time.monotonic() + timeout_s
@@ -153,6 +166,14 @@ class Watcher:
                     stats.bad += 1
                     continue
                 stats.states[hb.service] = hb.state
+            for sample in self._slowdown[rid].drain():
+                try:
+                    trig = codec.decode(sample.payload, SlowdownTrigger)
+                except SchemaError:
+                    stats.bad += 1
+                    continue
+                stats.slowdown_msgs += 1
+                stats.slowdown_active, stats.slowdown_reason = trig.active, trig.reason
             stats.alive = {keys.service_of(k) for k in self._alive[rid].alive()}
         return handled
 

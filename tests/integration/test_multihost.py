@@ -1,0 +1,311 @@
+"""Robot and edge hosts made with network namespaces, joined by a veth, all links between them TLS.
+
+Robot namespace: robot router, source (simulator), reliability (DRM-Net, ONNX Runtime), fusion, and a
+robot-side costmap watcher. Edge namespace: edge router (dials the robot router over TLS), monitor
+(HTTP on the edge's loopback) and a costmap watcher that counts sequence gaps and polls /health.
+
+The tests run in file order on one deployment (module fixture) and each leaves it healthy:
+costmaps reach the edge; the edge monitor reports the robot's services; security (no credentials,
+plain TCP to the TLS port, the monitor's credentials forging a costmap); then the faults: link down
+15 s, robot router killed and restarted, reliability service killed and restarted. Sequence gaps at
+the edge subscriber are measured per phase and printed in the report at the end (``-s`` or ``-rA``).
+
+Skipped with the reason when namespaces cannot be made (not root, no iproute2) or no model file is
+there (the shipped ``glareguard/models/drm_net.onnx`` or ``$GLAREGUARD_TEST_MODEL``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from glareguard.deploy.harness import HarnessOptions, MultiHost
+from glareguard.deploy.netns import ROBOT_ADDR, HostPair, namespace_support
+
+pytestmark = [pytest.mark.slow]
+
+RID = "robot1"
+LEASE_MS = 3000
+OUTAGE_S = 15.0
+RATE_HZ = 10.0
+REPORT: dict[str, Any] = {}
+
+
+def _model() -> Path | None:
+    from services.reliability.model_file import DEFAULT_MODEL_PATH
+
+    model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
+    return model if model.is_file() else None
+
+
+def poll(predicate: Any, timeout_s: float, what: str, h: MultiHost, poll_s: float = 0.1) -> float:
+    """Seconds until ``predicate()`` is truthy; fails with the process logs after ``timeout_s``."""
+    t0 = time.monotonic()
+    while not predicate():
+        if time.monotonic() - t0 > timeout_s:
+            pytest.fail(f"timed out after {timeout_s} s waiting for {what}\n{h.logs()}")
+        time.sleep(poll_s)  # polling interval of a deadline loop, not synchronisation
+    return time.monotonic() - t0
+
+
+def edge_view(h: MultiHost) -> dict[str, Any]:
+    return h.robot_view(h.edge())
+
+
+def robot_side(h: MultiHost) -> dict[str, Any]:
+    return h.robot_view(h.robot())
+
+
+def health(h: MultiHost) -> dict[str, Any]:
+    return dict(h.edge().get("health") or {})
+
+
+def healthy(h: MultiHost) -> bool:
+    return health(h).get("status") == "ok"
+
+
+def seq_of(view: dict[str, Any]) -> dict[str, Any]:
+    return dict(view.get("seq") or {})
+
+
+def last_seq(view: dict[str, Any]) -> int:
+    return int(seq_of(view).get("last_seq") or -1)
+
+
+def gap_delta(before: dict[str, Any], after: dict[str, Any]) -> dict[str, int]:
+    b, a = seq_of(before), seq_of(after)
+    return {k: int(a.get(k, 0)) - int(b.get(k, 0)) for k in ("received", "missing", "gap_events", "resets")}
+
+
+@pytest.fixture(scope="module")
+def deployment(tmp_path_factory: pytest.TempPathFactory) -> Iterator[MultiHost]:
+    reason = namespace_support()
+    if reason is not None:
+        pytest.skip(f"multi-host test needs network namespaces: {reason}")
+    model = _model()
+    if model is None:
+        pytest.skip("no DRM-Net model file (glareguard/models/drm_net.onnx or $GLAREGUARD_TEST_MODEL)")
+    root = tmp_path_factory.mktemp("multihost")
+    with HostPair.create(root / "logs") as pair:
+        h = MultiHost(
+            pair,
+            root,
+            HarnessOptions(
+                robot_id=RID,
+                rate_hz=RATE_HZ,
+                lease_ms=LEASE_MS,
+                service_sets={
+                    "reliability": [f"model_path={model}"],
+                    "fusion": ["reliability_timeout_s=1.0"],
+                    "monitor": ["heartbeat_stale_s=1.5"],
+                },
+            ),
+        )
+        h.start_all()
+        try:
+            poll(lambda: healthy(h), 120.0, "edge monitor /health ok after start-up", h)
+            yield h
+        finally:
+            REPORT["exited"] = h.exited()
+            print("\nmulti-host report:\n" + json.dumps(REPORT, indent=1, default=str))
+
+
+def test_costmaps_reach_the_edge_over_tls(deployment: MultiHost) -> None:
+    h = deployment
+    start = last_seq(edge_view(h))
+    poll(lambda: last_seq(edge_view(h)) >= start + 10, 10.0, "10 more costmaps at the edge", h)
+    view = edge_view(h)
+    assert view["bad_messages"] == 0
+    assert view["latency_ms"]["p50"] is not None
+    # The only link between the namespaces is the robot router's TLS listener.
+    cfg = json.loads(h.configs["edge-router"].read_text())
+    assert cfg["connect"]["endpoints"] == [f"tls/{ROBOT_ADDR}:7443"]
+    REPORT["steady"] = {"edge_latency_ms": view["latency_ms"], "edge_bytes_per_s": view["bytes_per_s"]}
+
+
+def test_edge_monitor_reports_the_robot_services(deployment: MultiHost) -> None:
+    body = health(deployment)
+    assert body["http_status"] == 200 and body["robot_id"] == RID
+    for name in ("source", "reliability", "fusion"):
+        entry = body["services"][name]
+        assert entry["alive"] and entry["healthy"] and entry["state"] == "ok", (name, entry)
+    assert body["fallback"] is False
+
+
+def _probe(h: MultiHost, *args: str) -> dict[str, Any]:
+    done = h.pair.run(h.pair.edge_ns, [sys.executable, "-m", "glareguard.deploy.probe", *args], timeout_s=30)
+    assert done.returncode == 0, done.stderr
+    return dict(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def test_client_without_credentials_is_refused(deployment: MultiHost) -> None:
+    h = deployment
+    ca = str(h.plan.tls_dir / "ca.pem")
+    tls = f"tls/{ROBOT_ADDR}:7443"
+    refused = _probe(h, "open", "--connect", tls, "--ca", ca)
+    assert refused["opened"] is False, refused
+    wrong = _probe(h, "open", "--connect", tls, "--ca", ca, "--user", "edge", "--password", "not-it")
+    assert wrong["opened"] is False, wrong
+    # Control: the same probe with the edge's real credentials is let in, so the refusals are auth.
+    ok = _probe(h, "open", "--connect", tls, "--ca", ca, "--user", "edge", "--password", h.password("edge"))
+    assert ok["opened"] is True, ok
+
+
+def test_plain_tcp_to_the_tls_port_is_refused(deployment: MultiHost) -> None:
+    h = deployment
+    plain = _probe(
+        h, "open", "--connect", f"tcp/{ROBOT_ADDR}:7443", "--user", "edge", "--password", h.password("edge")
+    )
+    assert plain["opened"] is False, plain
+    # And the robot's plain-TCP service port is bound to its loopback, unreachable from the edge.
+    local = _probe(
+        h, "open", "--connect", f"tcp/{ROBOT_ADDR}:7447", "--user", "edge", "--password", h.password("edge")
+    )
+    assert local["opened"] is False, local
+
+
+def test_monitor_credentials_cannot_publish_a_costmap(deployment: MultiHost) -> None:
+    h = deployment
+    before = edge_view(h)
+    key = f"glareguard/{RID}/costmap"
+    forged = _probe(h, "publish", "--config", str(h.configs["edge-monitor"]), "--key", key, "--count", "20")
+    assert forged["opened"] is True and forged["published"] == 20, forged  # let in, as the monitor
+    # Real costmaps keep arriving after the forgery, and not one forged payload reached the watcher
+    # (a forged payload does not decode: it would count as a bad message).
+    end = last_seq(edge_view(h))
+    poll(lambda: last_seq(edge_view(h)) >= end + 5, 10.0, "real costmaps after the forgery", h)
+    after = edge_view(h)
+    assert after["bad_messages"] == before["bad_messages"] == 0
+    # The robot side never saw it either: the edge router dropped it.
+    assert robot_side(h)["bad_messages"] == 0
+
+
+def test_link_down_15s_robot_keeps_updating_edge_marks_stale_then_recovers(deployment: MultiHost) -> None:
+    h = deployment
+    pids = {n: p.popen.pid for n, p in h.procs.items()}
+    edge_before, robot_before = edge_view(h), robot_side(h)
+    t_down = time.monotonic()
+    h.pair.set_link(False)
+    try:
+        # The edge notices within the lease: heartbeats go stale (monitor), then tokens drop (lease).
+        stale_s = poll(
+            lambda: health(h).get("status") == "degraded", LEASE_MS / 1000 + 1.0, "edge degraded", h
+        )
+        tokens_s = poll(
+            lambda: not ({"source", "reliability", "fusion"} & set(edge_view(h)["alive"])),
+            LEASE_MS / 1000 + 2.0,
+            "robot liveliness tokens dropped at the edge",
+            h,
+        )
+        robot_mid = robot_side(h)
+        # Wait out the rest of the outage while checking the robot keeps going on its own.
+        remaining = OUTAGE_S - (time.monotonic() - t_down)
+        poll(lambda: time.monotonic() - t_down >= OUTAGE_S, remaining + 1.0, "end of outage", h, poll_s=0.5)
+        robot_end = robot_side(h)
+        edge_end = edge_view(h)
+    finally:
+        h.pair.set_link(True)
+    t_up = time.monotonic()
+    produced = last_seq(robot_end) - last_seq(robot_before)
+    assert produced >= 0.6 * RATE_HZ * OUTAGE_S, f"robot made only {produced} costmaps in the outage"
+    assert last_seq(robot_end) > last_seq(robot_mid)
+    assert robot_end["slowdown"]["messages"] > robot_before["slowdown"]["messages"]  # trigger kept going
+    assert last_seq(edge_end) <= last_seq(robot_before) + RATE_HZ * 1.5  # nothing crossed a dead link
+    resume_s = poll(
+        lambda: last_seq(edge_view(h)) > last_seq(robot_end), 20.0, "costmaps at the edge again", h
+    )
+    ok_s = poll(lambda: healthy(h), 20.0, "edge /health ok after link up", h)
+    assert {n: p.popen.pid for n, p in h.procs.items()} == pids, "a process was restarted"
+    assert not h.exited(), h.exited()
+    REPORT["link_down"] = {
+        "outage_s": OUTAGE_S,
+        "lease_s": LEASE_MS / 1000,
+        "edge_degraded_after_s": round(stale_s, 2),
+        "edge_tokens_dropped_after_s": round(tokens_s, 2),
+        "robot_costmaps_during_outage": produced,
+        "robot_max_interarrival_s": robot_end["max_interarrival_s"],
+        "edge_costmaps_resumed_after_link_up_s": round(resume_s, 2),
+        "edge_health_ok_after_link_up_s": round(ok_s + resume_s, 2),
+        "edge_seq_gaps": gap_delta(edge_before, edge_view(h)),
+        "robot_seq_gaps": gap_delta(robot_before, robot_side(h)),
+        "total_since_link_up_s": round(time.monotonic() - t_up, 2),
+    }
+
+
+def test_robot_router_killed_and_restarted(deployment: MultiHost) -> None:
+    h = deployment
+    edge_before = edge_view(h)
+    router = h.procs["robot-router"]
+    router.kill()
+    poll(
+        lambda: health(h).get("status") == "degraded",
+        LEASE_MS / 1000 + 2.0,
+        "edge degraded without robot router",
+        h,
+    )
+    mark = last_seq(edge_view(h))
+    t0 = time.monotonic()
+    h.restart("robot-router")
+    # Services (clients) and the edge router reconnect on their own.
+    resume_s = poll(
+        lambda: last_seq(edge_view(h)) > mark, 30.0, "costmaps at the edge after router restart", h
+    )
+    poll(lambda: healthy(h), 30.0, "edge /health ok after router restart", h)
+    assert set(h.exited()) == set(), h.exited()
+    REPORT["robot_router_restart"] = {
+        "edge_costmaps_resumed_s": round(resume_s, 2),
+        "edge_health_ok_s": round(time.monotonic() - t0, 2),
+        "edge_seq_gaps": gap_delta(edge_before, edge_view(h)),
+    }
+
+
+def test_reliability_killed_fusion_falls_back_and_recovers(deployment: MultiHost) -> None:
+    h = deployment
+    edge_before = edge_view(h)
+    h.procs["reliability"].popen.send_signal(signal.SIGKILL)
+    h.procs["reliability"].popen.wait(10)
+    t0 = time.monotonic()
+    degraded_s = poll(
+        lambda: health(h).get("status") == "degraded" and health(h).get("fallback") is True,
+        3.0,
+        "/health degraded with fusion fallback within 3 s",
+        h,
+        poll_s=0.05,
+    )
+    # Fallback costmaps keep flowing to the edge meanwhile.
+    mark = last_seq(edge_view(h))
+    poll(lambda: last_seq(edge_view(h)) >= mark + 5, 10.0, "fallback costmaps at the edge", h)
+    h.restart("reliability")
+    recover_s = poll(
+        lambda: healthy(h) and health(h).get("fallback") is False, 60.0, "recovery after restart", h
+    )
+    assert set(h.exited()) == set(), h.exited()
+    REPORT["reliability_kill"] = {
+        "degraded_after_s": round(degraded_s, 2),
+        "recovered_after_restart_s": round(recover_s, 2),
+        "edge_seq_gaps": gap_delta(edge_before, edge_view(h)),
+        "since_kill_s": round(time.monotonic() - t0, 2),
+    }
+
+
+def test_namespaces_are_cleaned_up_after_close(tmp_path: Path) -> None:
+    reason = namespace_support()
+    if reason is not None:
+        pytest.skip(reason)
+    with HostPair.create(tmp_path / "logs") as pair:
+        names = (pair.robot_ns, pair.edge_ns)
+        proc = pair.spawn("sleeper", pair.robot_ns, [sys.executable, "-c", "import time; time.sleep(60)"])
+        listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True).stdout
+        assert all(n in listed for n in names)
+    assert not proc.alive()
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True).stdout
+    assert not any(n in listed.split() for n in names)

@@ -106,7 +106,7 @@ def prepare_cache(
         cpath = cache_dir / tag / path.name
         if not cache_is_current(cpath, settings.reference, settings.target):
             seq = load_sequence(path)
-            task = progress.add_task(f"reference {path.name}", total=len(seq.depth_m)) if progress else None
+            task = progress.add_task(f"reference {path.name}", total=len(seq.depth_m), info="") if progress else None
 
             def tick(n: int, task: Any = task) -> None:
                 if progress is not None and task is not None:
@@ -346,7 +346,7 @@ def train(settings: TrainSettings, resume: bool = False, console: Any = None) ->
                 loss.backward()  # type: ignore[no-untyped-call]
                 opt.step()
                 sched.step()
-                running += float(loss)
+                running += float(loss.detach())
                 progress.update(task, advance=1, info=f"epoch {epoch + 1} loss {running / (step + 1):.4f}")
             scores, label = evaluate(model, val_seqs, val_frames, meta, device)
             history.append(

@@ -1,0 +1,102 @@
+"""``glareguard eval``: the closed-loop evaluation (every table of the paper) or recordings' costmap metrics."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+
+def eval_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Output folder for report.md, results.json and plots.")],
+    profile: Annotated[str, typer.Option("--profile", help="quick | full (| tiny for tests).")] = "quick",
+    dataset: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--dataset", help="TUM-layout recording with map.yaml (repeatable); runs costmap metrics only."
+        ),
+    ] = None,
+    model: Annotated[
+        Path | None, typer.Option("--model", help="DRM-Net ONNX file (default: the shipped model).")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Worker processes (default: the profile's).")
+    ] = None,
+) -> None:
+    """Re-run the paper's Tables III-X in closed loop on the simulator, or score recordings (--dataset)."""
+    from glareguard.evaluation.profiles import get_profile
+
+    console = Console()
+    command = "glareguard " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    if dataset:
+        from glareguard.evaluation.dataset import run_dataset_evaluation
+
+        res = run_dataset_evaluation(dataset, out, model, command)
+        table = Table(title="Recordings: costmap-level metrics")
+        for col in ("recording", "method", "FOR", "FSR", "obstacle recall", "hole %", "spike %", "RMSE m"):
+            table.add_column(col)
+        for row in res["rows"]:
+            table.add_row(
+                row["recording"],
+                row["method"],
+                *(
+                    f"{row[k]:.3f}" if row[k] is not None else "n/a"
+                    for k in ("FOR", "FSR", "obstacle_recall")
+                ),
+                *(
+                    f"{row[k]:.2f}" if row[k] is not None else "n/a"
+                    for k in ("hole_rate", "spike_rate", "rmse_m")
+                ),
+            )
+        console.print(table)
+        console.print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
+        return
+    from glareguard.evaluation.evaluate import run_evaluation
+
+    prof = get_profile(profile, workers=workers)
+    results = run_evaluation(prof, out, model, command)
+    table = Table(title=f"Table V (profile {prof.name})")
+    for col in (
+        "level",
+        "method",
+        "FOR",
+        "FSR",
+        "obst. recall",
+        "stops/10 m",
+        "success %",
+        "collisions",
+        "N",
+    ):
+        table.add_column(col)
+    for lv, row in results["table_v"].items():
+        for m, s in row.items():
+            table.add_row(
+                lv,
+                m,
+                *(f"{s[k]:.3f}" if s[k] is not None else "n/a" for k in ("FOR", "FSR", "obstacle_recall")),
+                f"{s['stops_per_10m']:.2f}" if s["stops_per_10m"] is not None else "n/a",
+                f"{s['success']:.1f}",
+                str(s["collisions"]),
+                str(s["trials"]),
+            )
+    console.print(table)
+    failed = [c for c in results["honesty"] if not c["passed"]]
+    for c in results["honesty"]:
+        style = "green" if c["passed"] else "bold red"
+        console.print(f"[{style}]{'PASS' if c['passed'] else 'FAIL'}[/] {c['check']}: {c['value']}")
+    console.print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
+    if failed:
+        console.print(
+            f"[bold red]{len(failed)} honesty check(s) FAILED: the simulator must change, not the metric.[/]"
+        )
+        raise typer.Exit(3)
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    """Add ``glareguard eval``."""
+    app.command("eval")(eval_cmd)

@@ -1,0 +1,116 @@
+"""The ``glareguard eval --profile`` driver: plan -> run trials -> tables -> runtime -> report + plots.
+
+Records of finished trials are appended to ``OUT/records.jsonl`` as they arrive, so an interrupted run
+resumes where it stopped (same profile, model and code). ``results.json`` holds every table; the
+honesty checks are part of it and of the report, and a failed check makes the command exit non-zero.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from glareguard.errors import ConfigError, ModelError
+from glareguard.evaluation.plan import build_plan
+from glareguard.evaluation.plots import fig3, fig4
+from glareguard.evaluation.profiles import EvalProfile
+from glareguard.evaluation.report import render
+from glareguard.evaluation.runner import run_specs
+from glareguard.evaluation.runtime import measure_runtime
+from glareguard.evaluation.tables import build_tables, goal_checks, honesty_checks
+
+PROTOCOL = (
+    "Closed loop at 5 Hz: each step renders the D435 frame at the robot's pose (glareguard.sim), runs "
+    "DRM-Net through ONNX Runtime (1 thread per worker) for DRM+RGF, updates the method's CostmapEngine, "
+    "plans (8-connected A* on Nav2 costs, replanning at 1 Hz, when the path is blocked and after a stop) and "
+    "moves a differential-drive robot (0.5 m/s, footprint radius 0.2 m = inscribed radius of the inflation).",
+    "Costmap window: Table II settings except that the window covers the whole scene and stays put "
+    "(a global costmap), so FOR / FSR are scored on every cell the trajectory saw; the final map of the "
+    "trial is scored. Evaluation region = cells a second engine fed with the clean depth observed.",
+    "Trial i of a setting: scene category SCENES[i % 3], scene seed i // 3, that scene's first start-goal "
+    "pair (3-9 m apart on the full profile); every method gets the same tasks, so Table IX pairs trials.",
+    "Success = goal within 0.25 m, no contact, within 3 x the ideal time + 20 s. Collision = the footprint "
+    "touched the true geometry (glass included). Emergency stop = a lethal cell in the footprint-wide box "
+    "up to 0.3 m ahead while driving forward; each transition into it counts once.",
+    "PLR denominator = the distance the same robot drives on the true-geometry costmap (an ideal sensor).",
+)
+
+
+def resolve_model(model: Path | None) -> Path:
+    """The ONNX model to evaluate: the given path, or the shipped ``glareguard/models/drm_net.onnx``."""
+    from services.reliability.model_file import DEFAULT_MODEL_PATH
+
+    path = model if model is not None else DEFAULT_MODEL_PATH
+    if not path.exists():
+        raise ModelError(
+            f"model file {path} does not exist (pass --model PATH until the trained model ships)"
+        )
+    return path
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, float) and (math.isnan(obj) or math.isinf(obj)):
+        return None
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def run_evaluation(profile: EvalProfile, out_dir: Path, model: Path | None, command: str) -> dict[str, Any]:
+    """Run ``profile`` and write report.md, results.json and the figures into ``out_dir``."""
+    from services.reliability.estimator import ReliabilityEstimator
+
+    t0 = time.perf_counter()
+    model_path = resolve_model(model)
+    est = ReliabilityEstimator(model_path, threads=1)
+    est.setup()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create output folder {out_dir}: {exc}") from exc
+    plan = build_plan(profile, str(model_path), model_path.parent)
+    specs = plan.all_specs()
+    log = out_dir / "records.jsonl"
+    done: dict[str, dict[str, Any]] = {}
+    if log.exists():
+        for line in log.read_text(encoding="utf-8").splitlines():
+            if line.strip():
+                rec = json.loads(line)
+                done[rec["key"]] = rec
+    with log.open("a", encoding="utf-8") as fh:
+
+        def save(rec: dict[str, Any]) -> None:
+            fh.write(json.dumps(_clean(rec)) + "\n")
+            fh.flush()
+
+        records = run_specs(specs, profile.workers, done, save, f"eval {profile.name}")
+    tables = build_tables(plan, records, est.tau_r)
+    runtime = measure_runtime(str(model_path), profile.runtime_frames)
+    results: dict[str, Any] = {
+        "profile": profile.name,
+        "model": {"path": str(model_path), "model_id": est.model_id, "tau_r": est.tau_r},
+        "config": {**profile.model_dump(), "trials_run": len(specs)},
+        **tables,
+        "table_x": runtime,
+        "honesty": honesty_checks(tables["table_v"]),
+        "goals": goal_checks(tables["table_v"]),
+        "protocol": list(PROTOCOL),
+        "wall_s": time.perf_counter() - t0,
+    }
+    figures: dict[str, str] = {}
+    fig3(tables["table_v"], out_dir / "fig3_glare_levels.png")
+    figures["fig3"] = "fig3_glare_levels.png"
+    b = records.get(plan.table_v[("L2", "baseline_tsdf")][0].key)
+    d = records.get(plan.table_v[("L2", "drm_rgf")][0].key)
+    if b is not None and d is not None and "map_state" in b and "map_state" in d:
+        fig4(b, d, out_dir / "fig4_trajectories.png")
+        figures["fig4"] = "fig4_trajectories.png"
+    results = _clean(results)
+    (out_dir / "results.json").write_text(json.dumps(results, indent=1), encoding="utf-8")
+    (out_dir / "report.md").write_text(render(results, command, figures), encoding="utf-8")
+    return results

@@ -1,0 +1,207 @@
+"""One closed-loop trial as a picklable job: spec in, plain-dict record out (runs in a worker process).
+
+A spec names the glare level, the method (one of the engine's ``METHODS`` or ``drm_rgf:<variant>``),
+fusion overrides (``rgf.lambda_=0.75``), the scene (category or a degraded-mode variant), the scene
+seed and whether the slow-down policy is on. Trial i of a setting uses scene ``SCENES[i % 3]`` with seed
+``i // 3`` and that scene's first start-goal pair, so every method sees the same tasks (paired trials)
+and a Table VIII trial (scene c, j) is the same job as Table V's trial 3 j + index(c).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from glareguard.camera import D435_848x480, Intrinsics
+from glareguard.errors import ConfigError
+from glareguard.evaluation.perception import SimPerception, scene_fusion_settings
+from glareguard.evaluation.region import align
+from glareguard.evaluation.scenes import build_scene
+from glareguard.navsim.goals import inflation_for, make_start_goals, reference_costmap
+from glareguard.navsim.settings import NavSettings, SlowdownSettings
+from glareguard.navsim.trial import CostmapView, Perception, run_trial
+from glareguard.settings import apply_overrides
+from services.fusion.engine import METHODS, CostmapEngine
+from services.fusion.settings import FusionSettings
+from services.fusion.variants import VARIANTS, VariantEngine
+
+RELIABILITY_METHODS = ("drm_rgf",)
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """Everything that determines one trial; equal specs give identical results (cache key)."""
+
+    glare: str
+    method: str
+    scene: str
+    scene_seed: int
+    fusion_overrides: tuple[str, ...] = ()
+    slowdown: bool = True
+    model: str | None = None  # ONNX path; None = the shipped model
+    width: int = 848
+    height: int = 480
+    min_distance_m: float = 4.0
+    max_distance_m: float = 9.0
+    keep_maps: bool = False
+
+    @property
+    def key(self) -> str:
+        """Stable identifier (used to deduplicate jobs shared by several tables)."""
+        ov = ",".join(self.fusion_overrides)
+        return (
+            f"{self.glare}|{self.method}|{ov}|{self.scene}|{self.scene_seed}|sd={int(self.slowdown)}|"
+            f"{self.model}|{self.width}x{self.height}|{self.min_distance_m}-{self.max_distance_m}"
+        )
+
+
+@dataclass
+class _Cache:
+    estimators: dict[str, Any] = field(default_factory=dict)
+
+
+_CACHE = _Cache()
+
+
+def _estimator(model: str | None) -> Any:
+    from services.reliability.estimator import ReliabilityEstimator
+
+    key = model or ""
+    if key not in _CACHE.estimators:
+        est = ReliabilityEstimator(Path(model) if model else None, threads=1)
+        est.setup()
+        _CACHE.estimators[key] = est
+    return _CACHE.estimators[key]
+
+
+def fusion_settings_for(spec: TrialSpec, nav: NavSettings) -> FusionSettings:
+    """Table II settings with the footprint as inscribed radius, plus the spec's ``a.b=value`` overrides."""
+    base = FusionSettings().model_copy(update={"inflation": inflation_for(nav)})
+    data = apply_overrides(base.model_dump(), spec.fusion_overrides)
+    try:
+        return FusionSettings.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(f"invalid fusion overrides {spec.fusion_overrides}: {exc}") from exc
+
+
+def make_engine(spec: TrialSpec, settings: FusionSettings, intr: Intrinsics) -> CostmapEngine:
+    """The engine of the spec's method; ``drm_rgf:<variant>`` builds a ``VariantEngine``."""
+    base, _, variant = spec.method.partition(":")
+    if variant:
+        if base != "drm_rgf" or variant not in VARIANTS:
+            raise ConfigError(f"unknown method {spec.method!r}")
+        return VariantEngine(settings, intr, variant)
+    if base not in METHODS:
+        raise ConfigError(f"unknown method {spec.method!r}; choose one of {', '.join(METHODS)}")
+    return CostmapEngine(settings, intr, base)
+
+
+class _Oracle:
+    """Perfect map (true geometry, fully known): the path a robot with an ideal sensor would drive."""
+
+    def __init__(self, view: CostmapView) -> None:
+        self.view = view
+
+    def observe(self, pose: object) -> CostmapView:
+        return self.view
+
+
+def run_spec(spec: TrialSpec) -> dict[str, Any]:
+    """Run one trial; returns a JSON-friendly record (see ``glareguard.evaluation.tables``)."""
+    t_start = time.perf_counter()
+    nav = NavSettings(slowdown=SlowdownSettings(enabled=spec.slowdown))
+    scene, profile = build_scene(spec.scene, spec.scene_seed, spec.glare)
+    intr = (
+        D435_848x480
+        if (spec.width, spec.height) == (848, 480)
+        else D435_848x480.scaled(spec.width, spec.height)
+    )
+    sg = make_start_goals(scene, 1, spec.scene_seed, nav, spec.min_distance_m, spec.max_distance_m)[0]
+    ref_costs, ref_frame = reference_costmap(scene, nav)
+    ideal = run_trial(
+        scene.collides,
+        sg.start,
+        sg.goal_xy_m,
+        _Oracle(CostmapView(ref_costs, ref_frame)),
+        nav,
+        sg.optimal_length_m,
+    )
+    optimal = ideal.distance_m if ideal.success else sg.optimal_length_m
+
+    fs = fusion_settings_for(spec, nav)
+    fs, centre = scene_fusion_settings(fs, scene)
+    engine = make_engine(spec, fs, intr)
+    oracle = CostmapEngine(fs, intr, "validity_gating")
+    uses_r = spec.method.partition(":")[0] in RELIABILITY_METHODS
+    est = _estimator(spec.model) if uses_r else None
+    sim_seed = 1000 * spec.scene_seed + sum(map(ord, spec.scene))
+    perception = SimPerception(
+        scene, spec.glare, engine, oracle, centre, intr, est, sim_seed, profile=profile
+    )
+    p: Perception = perception
+    res = run_trial(scene.collides, sg.start, sg.goal_xy_m, p, nav, sg.optimal_length_m)
+
+    snap, osnap = perception.last, perception.last_oracle
+    assert snap is not None and osnap is not None
+    ref_occ, ref_origin = scene.reference_occupancy(
+        resolution_m=fs.grid.resolution_m, z_band_m=(fs.band.z_min_m, fs.band.z_max_m)
+    )
+    maps = align(
+        snap.state,
+        snap.origin_xy_m,
+        osnap.state,
+        osnap.origin_xy_m,
+        ref_occ,
+        ref_origin,
+        fs.grid.resolution_m,
+    )
+    from glareguard.evaluation.scores import costmap_scores
+
+    scores = costmap_scores(maps.state, maps.reference, maps.region, maps.surface)
+    rec: dict[str, Any] = {
+        "key": spec.key,
+        "glare": spec.glare,
+        "method": spec.method,
+        "overrides": list(spec.fusion_overrides),
+        "scene": spec.scene,
+        "scene_seed": spec.scene_seed,
+        "slowdown": spec.slowdown,
+        "outcome": res.outcome,
+        "time_s": res.time_s,
+        "distance_m": res.distance_m,
+        "optimal_m": optimal,
+        "grid_path_m": sg.optimal_length_m,
+        "stops": res.stops,
+        "replans": res.replans,
+        "plan_failures": res.plan_failures,
+        "degraded_time_s": res.degraded_time_s,
+        "pause_time_s": res.pause_time_s,
+        "frames": len(perception.t_fusion_s),
+        **scores,
+        "raw_evidence": perception.raw.summary(),
+        "accepted_evidence": perception.accepted.summary(),
+        "low_ratio_mean": float(np.mean(perception.low_ratio)) if perception.low_ratio else math.nan,
+        "t_drm_ms": 1000.0 * float(np.median(perception.t_drm_s)) if perception.t_drm_s else math.nan,
+        "t_fusion_ms": 1000.0 * float(np.median(perception.t_fusion_s))
+        if perception.t_fusion_s
+        else math.nan,
+        "wall_s": time.perf_counter() - t_start,
+    }
+    if perception.scores:
+        rec["r_scores"] = np.concatenate(perception.scores).tolist()
+        rec["r_labels"] = np.concatenate(perception.labels).astype(int).tolist()
+    if spec.keep_maps:
+        rec["trajectory"] = res.trajectory[:, :2].tolist()
+        rec["ideal_trajectory"] = ideal.trajectory[:, :2].tolist()
+        rec["goal"] = list(sg.goal_xy_m)
+        rec["map_state"] = maps.state.tolist()
+        rec["map_reference"] = maps.reference.astype(int).tolist()
+        rec["map_origin"] = list(ref_origin)
+        rec["resolution_m"] = fs.grid.resolution_m
+    return rec

@@ -1,0 +1,146 @@
+"""The sensor and the method under test in the loop: simulator -> (DRM-Net) -> fusion engine -> costmap.
+
+``SimPerception.observe(pose)`` renders the D435 frame at the robot's pose, runs the reliability
+estimator when the method needs it, updates the method's engine, and feeds the clean reference depth to
+a second engine whose observed cells form the evaluation region. It also keeps the per-frame
+accepted-evidence statistics of Table III and a pixel sample of (1 - R, corrupted) for AUPRC / F1.
+
+The engines' window covers the whole scene and stays centred on it (``robot_xy_m`` = scene centre):
+navigation then plans on a global map and FOR / FSR are scored on every cell the trajectory saw.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from glareguard import metrics
+from glareguard.camera import Intrinsics
+from glareguard.navsim.grid import GridFrame
+from glareguard.navsim.robot import Pose2D
+from glareguard.navsim.trial import CostmapView
+from glareguard.sim import Scene, Simulator
+from glareguard.sim.corruption.profile import GlareProfile
+from services.fusion.engine import CostmapEngine, CostmapSnapshot
+from services.fusion.settings import FusionSettings, GridSettings
+
+F32 = npt.NDArray[np.float32]
+
+
+class ReliabilitySource:
+    """Anything with ``predict(rgb, depth_m, prev_depth_m) -> float32 (H, W)`` (the DRM estimator)."""
+
+    def predict(
+        self, rgb: npt.NDArray[np.uint8] | None, depth_m: F32, prev_depth_m: F32 | None = None
+    ) -> F32:
+        raise NotImplementedError
+
+
+def window_size_m(
+    scene: Scene, resolution_m: float, margin_m: float = 1.0
+) -> tuple[float, tuple[float, float]]:
+    """(side of a square window covering the scene plus ``margin_m``, its centre) for ``GridSettings.size_m``."""
+    xmin, ymin, xmax, ymax = scene.outer_bounds_xy_m()
+    side = max(xmax - xmin, ymax - ymin) + 2.0 * margin_m
+    side = math.ceil(side / resolution_m) * resolution_m
+    return side, ((xmin + xmax) / 2.0, (ymin + ymax) / 2.0)
+
+
+def scene_fusion_settings(base: FusionSettings, scene: Scene) -> tuple[FusionSettings, tuple[float, float]]:
+    """``base`` with its window enlarged to cover ``scene``; returns the settings and the window centre."""
+    side, centre = window_size_m(scene, base.grid.resolution_m)
+    grid = GridSettings(size_m=max(side, base.grid.size_m), resolution_m=base.grid.resolution_m)
+    return base.model_copy(update={"grid": grid}), centre
+
+
+@dataclass
+class EvidenceStats:
+    """Table III counts of one evidence stream, pooled over frames (``glareguard.metrics.DepthStats``)."""
+
+    stats: metrics.DepthStats = metrics.EMPTY_DEPTH_STATS
+
+    def add(self, accepted_m: F32, reference_m: F32) -> None:
+        self.stats = self.stats + metrics.depth_corruption_stats(accepted_m, reference_m)
+
+    def summary(self) -> dict[str, float]:
+        """hole_rate and spike_rate in %, rmse_m."""
+        st = self.stats
+        return {"hole_rate": 100.0 * st.hole_rate, "spike_rate": 100.0 * st.spike_rate, "rmse_m": st.rmse_m}
+
+
+class SimPerception:
+    """Closed-loop perception of one trial (see the module docstring)."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        glare: str,
+        engine: CostmapEngine,
+        oracle: CostmapEngine,
+        centre_xy_m: tuple[float, float],
+        intrinsics: Intrinsics,
+        estimator: ReliabilitySource | None,
+        seed: int,
+        profile: GlareProfile | None = None,
+        sample_every: int = 64,
+    ) -> None:
+        self.sim = Simulator(scene, glare, intrinsics=intrinsics, seed=seed, profile=profile)
+        self.engine = engine
+        self.oracle = oracle
+        self.centre = centre_xy_m
+        self.estimator = estimator
+        self.raw = EvidenceStats()
+        self.accepted = EvidenceStats()
+        self.low_ratio: list[float] = []
+        self._prev_depth: F32 | None = None
+        self._sample_every = sample_every
+        self._rng = np.random.default_rng(seed)
+        self.scores: list[npt.NDArray[np.float32]] = []
+        self.labels: list[npt.NDArray[np.bool_]] = []
+        self.t_drm_s: list[float] = []
+        self.t_fusion_s: list[float] = []
+        self.last: CostmapSnapshot | None = None
+        self.last_oracle: CostmapSnapshot | None = None
+
+    def observe(self, pose: Pose2D) -> CostmapView:
+        """Render at ``pose``, update both engines, return the method's costmap."""
+        T = self.sim.camera_pose(pose.x_m, pose.y_m, pose.yaw_rad)
+        f = self.sim.render(T)
+        rel: F32 | None = None
+        if self.estimator is not None:
+            t0 = time.perf_counter()
+            rel = self.estimator.predict(f.rgb, f.depth_m, self._prev_depth)
+            self.t_drm_s.append(time.perf_counter() - t0)
+            self._sample(rel, f.depth_m, f.depth_gt_m)
+        self._prev_depth = f.depth_m
+        t0 = time.perf_counter()
+        snap = self.engine.update(f.depth_m, T, rel, robot_xy_m=self.centre)
+        self.t_fusion_s.append(time.perf_counter() - t0)
+        self.last_oracle = self.oracle.update(f.depth_gt_m, T, None, robot_xy_m=self.centre)
+        self.last = snap
+        s = self.engine.settings.sensor
+        raw = np.where(
+            (f.depth_m >= s.range_min_m) & (f.depth_m <= s.range_max_m), f.depth_m, np.float32(0.0)
+        )
+        self.raw.add(raw.astype(np.float32), f.depth_gt_m)
+        self.accepted.add(self.engine.last_accepted_depth_m, f.depth_gt_m)
+        self.low_ratio.append(snap.low_reliability_ratio)
+        frame = GridFrame(
+            snap.origin_xy_m, snap.resolution_m, (int(snap.costs.shape[0]), int(snap.costs.shape[1]))
+        )
+        return CostmapView(snap.costs, frame, snap.degraded)
+
+    def _sample(self, rel: F32, depth_m: F32, depth_gt_m: F32) -> None:
+        # A sparse random pixel sample keeps AUPRC inputs small; label = corrupted per Table III's rules.
+        corrupted, evaluable = metrics.corrupted_mask(depth_m, depth_gt_m)
+        idx = np.flatnonzero(evaluable.ravel())
+        if idx.size == 0:
+            return
+        k = max(1, idx.size // self._sample_every)
+        pick = self._rng.choice(idx, size=k, replace=False)
+        self.scores.append((1.0 - rel.ravel()[pick]).astype(np.float32))
+        self.labels.append(corrupted.ravel()[pick])

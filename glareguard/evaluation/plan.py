@@ -1,0 +1,154 @@
+"""Which trials each table needs, per profile. Specs shared by several tables run once.
+
+Setting names: Table V ``(level, method)``; Table VI the paper's three RGF modes plus named variants;
+Table VII (lambda, tau_R) pairs; Table VIII (scene, method) at L2; Table IV ablation models; the
+degraded-mode table (scene variant, slow-down on/off) for DRM+RGF at L2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from glareguard.evaluation.jobs import TrialSpec
+from glareguard.evaluation.profiles import EvalProfile
+from glareguard.evaluation.scenes import DEGRADED_SCENES
+from glareguard.sim import GLARE_LEVELS, SCENES
+from services.fusion.engine import METHODS
+
+# Table V row order, as in the paper.
+TABLE_V_METHODS: tuple[str, ...] = (
+    "baseline_tsdf",
+    "validity_gating",
+    "spatial_median",
+    "temporal_rejection",
+    "drm_rgf",
+)
+assert set(TABLE_V_METHODS) == set(METHODS)
+# Table VI: (label, method, overrides). Baseline and weighted+gate are shared with Table V.
+TABLE_VI_ROWS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("Baseline TSDF", "baseline_tsdf", ()),
+    ("Weighted-only", "drm_rgf", ("rgf.mode=weighted_only",)),
+    ("Gate-only", "drm_rgf", ("rgf.mode=gate_only",)),
+    ("Weighted+Gate (paper, Eq. 3-4)", "drm_rgf", ()),
+    ("Variant: reliability as rate", "drm_rgf:rate", ()),
+)
+TABLE_VII_ROWS: tuple[tuple[float, float], ...] = (
+    (0.75, 0.3),
+    (0.95, 0.3),
+    (0.85, 0.2),
+    (0.85, 0.4),
+    (0.85, 0.3),
+)
+TABLE_VIII_METHODS: tuple[str, ...] = ("baseline_tsdf", "drm_rgf")
+# Table IV: the ablation models engineer D ships beside the default (file stem -> row label).
+TABLE_IV_MODELS: tuple[tuple[str, str], ...] = (
+    ("drm_net_binary", "Binary target + Δdepth + multi-view ref."),
+    ("drm_net_rgbd", "Soft target + RGB-D only + multi-view ref."),
+    ("drm_net_temporal_ref", "Soft target + Δdepth + temporal-filter ref. only"),
+)
+
+
+def trial_scene(i: int) -> tuple[str, int]:
+    """(scene category, scene seed) of trial i of a setting: categories cycle, seeds advance."""
+    return SCENES[i % len(SCENES)], i // len(SCENES)
+
+
+@dataclass(frozen=True)
+class EvalPlan:
+    """Specs per table; ``all_specs`` deduplicated in a stable order."""
+
+    table_v: dict[tuple[str, str], list[TrialSpec]]
+    table_vi: dict[str, list[TrialSpec]]
+    table_vii: dict[tuple[float, float], list[TrialSpec]]
+    table_viii: dict[tuple[str, str], list[TrialSpec]]
+    table_iv: dict[str, list[TrialSpec]]
+    degraded: dict[tuple[str, bool], list[TrialSpec]]
+
+    def all_specs(self) -> list[TrialSpec]:
+        seen: dict[str, TrialSpec] = {}
+        groups: list[dict[object, list[TrialSpec]]] = [
+            self.table_v,  # type: ignore[list-item]
+            self.table_vi,  # type: ignore[list-item]
+            self.table_vii,  # type: ignore[list-item]
+            self.table_viii,  # type: ignore[list-item]
+            self.table_iv,  # type: ignore[list-item]
+            self.degraded,  # type: ignore[list-item]
+        ]
+        for g in groups:
+            for specs in g.values():
+                for s in specs:
+                    if s.key not in seen or (s.keep_maps and not seen[s.key].keep_maps):
+                        seen[s.key] = s
+        return list(seen.values())
+
+
+def build_plan(profile: EvalProfile, model: str | None, models_dir: Path | None = None) -> EvalPlan:
+    """All specs of ``profile``; ``model`` is the DRM-Net ONNX path (None = shipped)."""
+
+    def spec(
+        glare: str,
+        method: str,
+        i: int,
+        overrides: tuple[str, ...] = (),
+        scene: str | None = None,
+        seed: int | None = None,
+        slowdown: bool = True,
+        mdl: str | None = model,
+    ) -> TrialSpec:
+        cat, sseed = trial_scene(i)
+        return TrialSpec(
+            glare=glare,
+            method=method,
+            scene=scene if scene is not None else cat,
+            scene_seed=seed if seed is not None else sseed,
+            fusion_overrides=overrides,
+            slowdown=slowdown,
+            model=mdl,
+            width=profile.width,
+            height=profile.height,
+            min_distance_m=profile.min_distance_m,
+            max_distance_m=profile.max_distance_m,
+        )
+
+    tv = {
+        (lv, m): [spec(lv, m, i) for i in range(profile.trials_v)]
+        for lv in GLARE_LEVELS
+        for m in TABLE_V_METHODS
+    }
+    # Fig. 4 needs maps and trajectories of one L2 pair for a baseline and DRM+RGF.
+    for m in ("baseline_tsdf", "drm_rgf"):
+        tv[("L2", m)][0] = replace(tv[("L2", m)][0], keep_maps=True)
+    tvi = {label: [spec("L2", m, i, ov) for i in range(profile.trials_vi)] for label, m, ov in TABLE_VI_ROWS}
+    tvii = {
+        (lam, tau): [
+            spec(
+                "L2",
+                "drm_rgf",
+                i,
+                () if (lam, tau) == (0.85, 0.3) else (f"rgf.lambda_={lam}", f"rgf.tau_r={tau}"),
+            )
+            for i in range(profile.trials_vii)
+        ]
+        for lam, tau in TABLE_VII_ROWS
+    }
+    tviii = {
+        (sc, m): [spec("L2", m, len(SCENES) * j + SCENES.index(sc)) for j in range(profile.trials_viii)]
+        for sc in SCENES
+        for m in TABLE_VIII_METHODS
+    }
+    tiv: dict[str, list[TrialSpec]] = {}
+    if models_dir is not None:
+        for stem, label in TABLE_IV_MODELS:
+            path = models_dir / f"{stem}.onnx"
+            if path.exists():
+                tiv[label] = [spec("L2", "drm_rgf", i, mdl=str(path)) for i in range(profile.trials_iv)]
+    tiv["Soft target + Δdepth + multi-view ref. (default)"] = tv[("L2", "drm_rgf")][: profile.trials_iv]
+    deg = {
+        (sc, sd): [
+            spec("L2", "drm_rgf", j, scene=sc, seed=j, slowdown=sd) for j in range(profile.trials_degraded)
+        ]
+        for sc in DEGRADED_SCENES
+        for sd in (False, True)
+    }
+    return EvalPlan(tv, tvi, tvii, tviii, tiv, deg)

@@ -1,0 +1,98 @@
+"""Figures: Fig. 3-style bars per glare level (ours beside the paper's), Fig. 4-style trajectories on costmaps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from glareguard.evaluation import paper
+from glareguard.evaluation.plan import TABLE_V_METHODS
+
+
+def fig3(table_v: dict[str, dict[str, Any]], path: Path) -> None:
+    """2 x 4 bars: FOR, FSR, stops/10 m, success per level and method; top row ours, bottom row the paper."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    levels = [lv for lv in ("L0", "L1", "L2") if lv in table_v]
+    cols = (
+        ("FOR", 0, "FOR ↓"),
+        ("FSR", 1, "FSR ↑"),
+        ("stops_per_10m", 2, "Emerg. stops / 10 m ↓"),
+        ("success", 3, "Success (%) ↑"),
+    )
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7), constrained_layout=True)
+    width = 0.8 / len(TABLE_V_METHODS)
+    x = np.arange(len(levels))
+    colors = plt.get_cmap("tab10")
+    for row, source in enumerate(("ours (simulator, closed loop)", "paper (Table V)")):
+        for c, (key, pidx, title) in enumerate(cols):
+            ax = axes[row, c]
+            for k, m in enumerate(TABLE_V_METHODS):
+                if row == 0:
+                    vals = [table_v[lv][m][key] for lv in levels]
+                else:
+                    vals = [paper.TABLE_V[lv][m][pidx] for lv in levels]
+                ax.bar(x + (k - 2) * width, vals, width, label=paper.METHOD_LABELS[m], color=colors(k))
+            ax.set_xticks(x, levels)
+            ax.set_title(f"{title} — {source}", fontsize=9)
+            if key in ("FOR", "FSR"):
+                ax.set_ylim(0, 1.05)
+            if key == "success":
+                ax.set_ylim(0, 105)
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig4(base: dict[str, Any], drm: dict[str, Any], path: Path) -> None:
+    """Final occupancy state of each method with the driven and the ideal trajectory, same start-goal pair."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6), constrained_layout=True)
+    cmap = ListedColormap(["#d9d9d9", "#ffffff", "#d62728"])  # unknown, free, occupied
+    for ax, rec, title in ((axes[0], base, "Baseline TSDF"), (axes[1], drm, "DRM+RGF")):
+        state = np.asarray(rec["map_state"], np.int8)
+        ref = np.asarray(rec["map_reference"], bool)
+        res = float(rec["resolution_m"])
+        ox, oy = rec["map_origin"]
+        extent = (ox, ox + state.shape[1] * res, oy, oy + state.shape[0] * res)
+        ax.imshow(
+            state + 1, origin="lower", extent=extent, cmap=cmap, vmin=0, vmax=2, interpolation="nearest"
+        )
+        ax.contour(
+            np.linspace(extent[0], extent[1], ref.shape[1]),
+            np.linspace(extent[2], extent[3], ref.shape[0]),
+            ref.astype(float),
+            levels=[0.5],
+            colors="k",
+            linewidths=0.6,
+        )
+        ideal = np.asarray(rec["ideal_trajectory"])
+        traj = np.asarray(rec["trajectory"])
+        ax.plot(ideal[:, 0], ideal[:, 1], "--", color="#2ca02c", lw=1.2, label="ideal-sensor path")
+        ax.plot(traj[:, 0], traj[:, 1], "-", color="#1f77b4", lw=2.0, label="driven")
+        ax.plot(traj[0, 0], traj[0, 1], "o", color="#1f77b4")
+        ax.plot(*rec["goal"], "*", color="#ff7f0e", ms=14, label="goal")
+        ax.set_title(
+            f"{title}: {rec['outcome']}, {rec['distance_m']:.1f} m driven, {rec['stops']} stops, "
+            f"FOR {rec['FOR']:.3f}",
+            fontsize=9,
+        )
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.legend(fontsize=7, loc="upper right")
+    fig.suptitle(
+        f"L2 glare, scene {base['scene']} seed {base['scene_seed']}: occupancy (red) after the trial; black = true geometry"
+    )
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,182 @@
+"""Aggregate trial records into the paper's tables (the dict layout of ``results.json``).
+
+Per setting: FOR, FSR and obstacle recall are means over trials of the final map's scores; emergency
+stops per 10 m, success rate and collisions come from ``glareguard.navsim.metrics``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from glareguard import metrics
+from glareguard.evaluation.jobs import TrialSpec
+from glareguard.evaluation.plan import EvalPlan
+from glareguard.navsim import metrics as nav
+from glareguard.navsim.trial import TrialResult
+
+Record = dict[str, Any]
+
+
+def as_trial(rec: Record) -> TrialResult:
+    """A ``TrialResult`` (without trajectory) from a record, for the navigation metrics."""
+    return TrialResult(
+        outcome=rec["outcome"],
+        time_s=rec["time_s"],
+        distance_m=rec["distance_m"],
+        optimal_length_m=rec["optimal_m"],
+        stops=rec["stops"],
+        replans=rec["replans"],
+        plan_failures=rec["plan_failures"],
+        degraded_time_s=rec["degraded_time_s"],
+        pause_time_s=rec["pause_time_s"],
+        trajectory=np.zeros((0, 3)),
+    )
+
+
+def _nanmean(values: Sequence[float]) -> float:
+    arr = np.asarray([v for v in values if v is not None and not math.isnan(v)], np.float64)
+    return float(arr.mean()) if arr.size else math.nan
+
+
+def summarize(recs: Sequence[Record]) -> dict[str, Any]:
+    """The Table V columns plus obstacle recall, collisions and the trial count for one setting."""
+    trials = [as_trial(r) for r in recs]
+    done = [t for t in trials if t.success]
+    return {
+        "FOR": _nanmean([r["FOR"] for r in recs]),
+        "FSR": _nanmean([r["FSR"] for r in recs]),
+        "obstacle_recall": _nanmean([r["obstacle_recall"] for r in recs]),
+        "stops_per_10m": nav.stops_per_10m(trials),
+        "success": nav.success_rate(trials),
+        "collisions": nav.collisions(trials),
+        "trials": len(recs),
+        "time_to_goal_s": _nanmean([t.time_s for t in done]),
+        "plr": _nanmean([nav.path_length_ratio(t) for t in done]),
+    }
+
+
+def _recs(records: dict[str, Record], specs: Sequence[TrialSpec]) -> list[Record]:
+    return [records[s.key] for s in specs if s.key in records]
+
+
+def reliability_quality(recs: Sequence[Record], tau_r: float) -> dict[str, float]:
+    """AUPRC and F1 (at the model's tau_R: corrupted when 1 - R >= 1 - tau_R) over pooled pixel samples."""
+    scores = np.concatenate([np.asarray(r.get("r_scores", []), np.float64) for r in recs] or [np.zeros(0)])
+    labels = np.concatenate([np.asarray(r.get("r_labels", []), bool) for r in recs] or [np.zeros(0, bool)])
+    if scores.size == 0 or not labels.any():
+        return {"AUPRC": math.nan, "F1": math.nan, "pixels": int(scores.size)}
+    return {
+        "AUPRC": metrics.auprc(scores, labels),
+        "F1": metrics.f1_at(scores, labels, 1.0 - tau_r),
+        "pixels": int(scores.size),
+        "corrupted_share": float(labels.mean()),
+    }
+
+
+def _evidence(recs: Sequence[Record], stream: str) -> dict[str, float]:
+    # Pool per-trial rates weighted equally (each trial's rates already pool its frames).
+    keys = ("hole_rate", "spike_rate", "rmse_m")
+    return {k: _nanmean([r[stream][k] for r in recs]) for k in keys}
+
+
+def paired_table(base: Sequence[Record], drm: Sequence[Record]) -> dict[str, Any]:
+    """Table IX: PLR, time to goal and detour rate over trials both methods completed, plus global success."""
+    a = [as_trial(r) for r in base]
+    b = [as_trial(r) for r in drm]
+    pairs = nav.paired(a, b)
+    out: dict[str, Any] = {"paired_trials": len(pairs)}
+    for name, idx, group in (("baseline_tsdf", 0, a), ("drm_rgf", 1, b)):
+        sel = [p[idx] for p in pairs]
+        plr = nav.mean_std([nav.path_length_ratio(t) for t in sel])
+        ttg = nav.mean_std([t.time_s for t in sel])
+        out[name] = {
+            "plr_mean": plr[0],
+            "plr_std": plr[1],
+            "time_mean_s": ttg[0],
+            "time_std_s": ttg[1],
+            "detour_rate": 100.0 * sum(nav.is_detour(t) for t in sel) / len(sel) if sel else math.nan,
+            "global_success": nav.success_rate(group),
+        }
+    return out
+
+
+def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> dict[str, Any]:
+    """Every table as nested dicts (the ``results.json`` layout, minus profile / runtime / honesty)."""
+    levels = sorted({lv for lv, _ in plan.table_v})
+    table_v: dict[str, dict[str, Any]] = {lv: {} for lv in levels}
+    for (lv, m), specs in plan.table_v.items():
+        table_v[lv][m] = summarize(_recs(records, specs))
+    table_iii = {
+        lv: {
+            "raw": _evidence(_recs(records, plan.table_v[(lv, "drm_rgf")]), "raw_evidence"),
+            "drm": _evidence(_recs(records, plan.table_v[(lv, "drm_rgf")]), "accepted_evidence"),
+        }
+        for lv in levels
+    }
+    table_iv = {}
+    for label, specs in plan.table_iv.items():
+        recs = _recs(records, specs)
+        table_iv[label] = {**reliability_quality(recs, tau_r), **summarize(recs)}
+    table_vi = {label: summarize(_recs(records, specs)) for label, specs in plan.table_vi.items()}
+    table_vii = {
+        f"lambda={lam},tau_r={tau}": {"lambda": lam, "tau_r": tau, **summarize(_recs(records, specs))}
+        for (lam, tau), specs in plan.table_vii.items()
+    }
+    table_viii: dict[str, dict[str, Any]] = {}
+    for (sc, m), specs in plan.table_viii.items():
+        table_viii.setdefault(sc, {})[m] = summarize(_recs(records, specs))
+    table_ix = paired_table(
+        _recs(records, plan.table_v[("L2", "baseline_tsdf")]), _recs(records, plan.table_v[("L2", "drm_rgf")])
+    )
+    degraded: dict[str, dict[str, Any]] = {}
+    for (sc, sd), specs in plan.degraded.items():
+        recs = _recs(records, specs)
+        s = summarize(recs)
+        s["degraded_share"] = _nanmean([r["degraded_time_s"] / max(r["time_s"], 1e-9) for r in recs])
+        s["low_ratio_mean"] = _nanmean([r["low_ratio_mean"] for r in recs])
+        s["pause_time_s"] = _nanmean([r["pause_time_s"] for r in recs])
+        degraded.setdefault(sc, {})["with" if sd else "without"] = s
+    return {
+        "table_iii": table_iii,
+        "table_iv": table_iv,
+        "table_v": table_v,
+        "table_vi": table_vi,
+        "table_vii": table_vii,
+        "table_viii": table_viii,
+        "table_ix": table_ix,
+        "degraded": degraded,
+    }
+
+
+def honesty_checks(table_v: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """The report's sanity checks on the simulator: L0 every FOR <= 0.02; L2 baseline TSDF FOR in [0.25, 0.55]."""
+    checks: list[dict[str, Any]] = []
+    for m, row in table_v.get("L0", {}).items():
+        v = row["FOR"]
+        checks.append({"check": f"L0 {m} FOR <= 0.02", "value": v, "passed": bool(v <= 0.02)})
+    if "L2" in table_v and "baseline_tsdf" in table_v["L2"]:
+        v = table_v["L2"]["baseline_tsdf"]["FOR"]
+        checks.append(
+            {"check": "L2 baseline_tsdf FOR in [0.25, 0.55]", "value": v, "passed": bool(0.25 <= v <= 0.55)}
+        )
+    return checks
+
+
+def goal_checks(table_v: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """The issue's goals for DRM+RGF at L2 (full profile)."""
+    row = table_v.get("L2", {}).get("drm_rgf")
+    if row is None:
+        return []
+    goals = (
+        ("FOR <= 0.03", row["FOR"], row["FOR"] <= 0.03),
+        ("FSR >= 0.93", row["FSR"], row["FSR"] >= 0.93),
+        ("obstacle recall >= 0.95", row["obstacle_recall"], row["obstacle_recall"] >= 0.95),
+        ("success >= 95 %", row["success"], row["success"] >= 95.0),
+        ("stops/10 m <= 0.5", row["stops_per_10m"], row["stops_per_10m"] <= 0.5),
+        ("zero collisions", row["collisions"], row["collisions"] == 0),
+    )
+    return [{"goal": g, "value": v, "met": bool(ok)} for g, v, ok in goals]

@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 from glareguard.errors import InputError, SchemaError
 from glareguard.ros.cdr import CdrReader, CdrWriter
+from services.fusion.costcodes import OCCUPANCY_GRID_TABLE
 
 NS_PER_S = 1_000_000_000
 
@@ -203,19 +204,8 @@ def decode_speed_limit(payload: bytes) -> SpeedLimit:
 # --- costmap conversion ----------------------------------------------------------------------
 
 
-def _nav2_cost_lut() -> npt.NDArray[np.int8]:
-    # Nav2's costmap_2d translation table (design.md section 2): 0 -> 0, 1..252 -> 1 + 97(v-1)//251,
-    # 253 -> 99, 254 -> 100, 255 -> -1.
-    lut = np.zeros(256, dtype=np.int8)
-    v = np.arange(1, 253)
-    lut[1:253] = (1 + (97 * (v - 1)) // 251).astype(np.int8)
-    lut[253] = 99
-    lut[254] = 100
-    lut[255] = -1
-    return lut
-
-
-NAV2_COST_TO_OCCUPANCY: npt.NDArray[np.int8] = _nav2_cost_lut()
+# Nav2's costmap -> OccupancyGrid table (design.md section 2), defined once beside the cost codes.
+NAV2_COST_TO_OCCUPANCY: npt.NDArray[np.int8] = OCCUPANCY_GRID_TABLE
 
 
 def occupancy_grid_from_costmap(

@@ -1,0 +1,85 @@
+"""Router config loading and the certs / deploy init commands."""
+
+from __future__ import annotations
+
+import json
+import threading
+from pathlib import Path
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from glareguard.cli import deploy_cmd
+from glareguard.deploy.router import Router, listen_endpoints, load_router_config, run_router
+from glareguard.errors import ConfigError
+
+runner = CliRunner()
+# A private app with only these commands (the real one registers every area's module).
+app = typer.Typer()
+_bench = typer.Typer()
+app.add_typer(_bench, name="bench")
+deploy_cmd.register(app, _bench)
+
+
+def test_router_config_must_exist_and_be_router_mode(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_router_config(tmp_path / "missing.json5")
+    client = tmp_path / "client.json5"
+    client.write_text('{mode: "client"}')
+    with pytest.raises(ConfigError, match="needs mode 'router'"):
+        load_router_config(client)
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{mode: ")
+    with pytest.raises(ConfigError, match="invalid zenoh router config"):
+        load_router_config(bad)
+    with pytest.raises(ConfigError, match="not of the form"):
+        load_router_config(client, ["mode"])
+
+
+def test_router_runs_until_stopped_and_applies_overrides(tmp_path: Path) -> None:
+    from tests.integration.conftest import free_port
+
+    port = free_port()
+    cfg_path = tmp_path / "r.json5"
+    cfg_path.write_text(
+        '{mode: "router", listen: {endpoints: ["tcp/127.0.0.1:1"]}, scouting: {multicast: {enabled: false}}}'
+    )
+    cfg = load_router_config(cfg_path, [f'listen/endpoints=["tcp/127.0.0.1:{port}"]'])
+    assert listen_endpoints(cfg) == [f"tcp/127.0.0.1:{port}"]
+    stop = threading.Event()
+    ready: list[Router] = []
+
+    def on_ready(router: Router) -> None:
+        ready.append(router)
+        stop.set()
+
+    run_router(cfg, stop=stop, on_ready=on_ready)  # returns once stop is set, session closed
+    assert len(ready) == 1 and ready[0].endpoints == [f"tcp/127.0.0.1:{port}"]
+    assert len(ready[0].zid) >= 16
+
+
+def test_certs_command_writes_ca_and_hosts(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["certs", "--out", str(tmp_path), "--host", "edge=10.77.0.2"])
+    assert result.exit_code == 0, result.output
+    assert {p.name for p in tmp_path.iterdir()} == {"ca.pem", "ca.key", "edge.pem", "edge.key"}
+    shown = runner.invoke(app, ["certs", "--show", str(tmp_path / "edge.pem")])
+    assert json.loads(shown.output)["sans"] == ["edge", "localhost", "10.77.0.2", "127.0.0.1"]
+
+
+def test_deploy_init_renders_everything(tmp_path: Path) -> None:
+    result = runner.invoke(
+        app, ["deploy", "init", "--root", str(tmp_path), "--robot", "r1=10.0.0.5", "--edge", "edge=10.0.0.9"]
+    )
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "tls" / "r1-router.pem").is_file() and (tmp_path / "tls" / "edge.pem").is_file()
+    robot = json.loads((tmp_path / "zenoh" / "r1-router.json5").read_text())
+    assert robot["listen"]["endpoints"] == ["tcp/127.0.0.1:7447", "tls/10.0.0.5:7443"]
+    plan = json.loads((tmp_path / "plan.json").read_text())
+    assert plan["robots"][0]["robot_id"] == "r1"
+
+
+def test_deploy_init_needs_a_robot(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["deploy", "init", "--root", str(tmp_path)])
+    assert result.exit_code != 0
+    assert "at least one --robot" in str(result.exception)

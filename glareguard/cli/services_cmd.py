@@ -143,12 +143,27 @@ def bench_pipeline_cmd(
     ramp_duration: Annotated[float, typer.Option(help="length of each ramp step (s)")] = 15.0,
     warmup: Annotated[float, typer.Option(help="seconds discarded before measuring")] = 5.0,
     router: Annotated[str | None, typer.Option(help="Zenoh endpoint (default: a free loopback port)")] = None,
+    prerender: Annotated[int, typer.Option(help="simulated frames rendered before the run")] = 60,
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="SERVICE:key=value override (repeatable)")
+    ] = None,
 ) -> None:
     """All services on this host: end-to-end latency, drops and CPU share at RATE, then the highest sustained rate."""
     from glareguard.bench.pipeline import run_pipeline_bench
 
     rates = [float(r) for r in ramp.split(",") if r.strip()]
-    run_pipeline_bench(out, rate, duration, rates, ramp_duration, warmup, router, console)
+    run_pipeline_bench(
+        out,
+        rate,
+        duration,
+        rates,
+        ramp_duration,
+        warmup,
+        router,
+        console,
+        _parse_service_sets(set_ or []),
+        prerender,
+    )
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:

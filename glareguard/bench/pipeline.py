@@ -1,0 +1,314 @@
+"""The whole pipeline on this host: end-to-end latency, drops and CPU share per service, then the highest
+sustained frame rate.
+
+Definitions (printed into the report):
+
+- end-to-end latency: source capture stamp (host wall clock when the frame is published) -> the costmap
+  of that frame received by a subscriber in this (separate) process over Zenoh.
+- dropped frames: frames the source published during the measured window for which no costmap arrived
+  (the reliability service skipping frames when behind, joins that timed out, fallback gaps all count).
+- CPU share: CPU seconds (user + system, all threads) each process used over the window divided by the
+  window's wall time; 1.0 = one core fully busy. The host has ``cpu_count`` cores.
+- sustained: at a rate the pipeline drops at most 1 % of frames, none are fused in fallback, and the
+  source keeps >= 97 % of its schedule.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+DEFINITIONS = {
+    "end_to_end_ms": "source capture stamp -> costmap received by a subscriber in another process over Zenoh",
+    "dropped": "frames published in the window without a costmap received for them",
+    "cpu_share": "process CPU seconds (user+system, all threads) / window wall seconds; 1.0 = one core",
+    "sustained": "drop rate <= 1 %, no fallback costmaps, source achieved >= 97 % of the target rate",
+}
+
+
+def _pct(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"p50": None, "p95": None, "p99": None, "mean": None, "max": None, "count": 0}
+    arr = np.asarray(values, dtype=np.float64)
+    p50, p95, p99 = np.percentile(arr, [50, 95, 99])
+    return {
+        "p50": round(float(p50), 3),
+        "p95": round(float(p95), 3),
+        "p99": round(float(p99), 3),
+        "mean": round(float(arr.mean()), 3),
+        "max": round(float(arr.max()), 3),
+        "count": int(arr.size),
+    }
+
+
+def _cpu_seconds(pid: int) -> float:
+    import psutil
+
+    try:
+        t = psutil.Process(pid).cpu_times()
+    except (psutil.NoSuchProcess, psutil.AccessDenied):
+        return float("nan")
+    return float(t.user + t.system)
+
+
+def _source_frames_out(sup: Any, timeout_s: float = 5.0) -> int | None:
+    """The source's final frames_out (its 'stopping' heartbeat), i.e. seqs 0..N-1 were published."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        sup.poll()
+        seen = sup.heartbeats.get("source")
+        if seen is not None and seen[0].state == "stopping":
+            return int(seen[0].counters.get("frames_out", 0))
+        time.sleep(0.05)  # polling interval of a deadline loop
+    return None
+
+
+def measure(
+    sup: Any, sub: Any, rate_hz: float, duration_s: float, warmup_s: float, console: Console
+) -> dict[str, Any]:
+    """Let the (already started) source run ``warmup_s``, measure ``duration_s``, then stop the source."""
+    from rich.progress import Progress
+
+    from schemas import codec
+    from schemas.messages import Costmap
+
+    names = [n for n in sup.opts.services if n in sup.children]
+    rx: list[tuple[int, float, bool, dict[str, float]]] = []
+
+    def take() -> None:
+        for s in sub.drain():
+            cm = codec.decode(s.payload, Costmap)
+            rx.append(
+                (
+                    (cm.header.seq),
+                    (s.received_ns - cm.header.stamp_ns) / 1e6,
+                    cm.fallback,
+                    cm.header.timings_ms,
+                )
+            )
+
+    with Progress(console=console, transient=True) as progress:
+        task = progress.add_task(f"{rate_hz:g} Hz warm-up", total=warmup_s)
+        t0 = time.monotonic()
+        while (el := time.monotonic() - t0) < warmup_s:
+            take()
+            sup.poll()
+            progress.update(task, completed=el)
+            time.sleep(0.1)  # progress cadence; samples queue in the subscriber meanwhile
+        take()
+        rx.clear()
+        sup.poll()
+        rel0 = sup.heartbeats.get("reliability")
+        skipped0 = int(rel0[0].counters.get("frames_skipped", 0)) if rel0 else 0
+        late0 = (
+            int(sup.heartbeats["source"][0].counters.get("late_frames", 0))
+            if "source" in sup.heartbeats
+            else 0
+        )
+        cpu0 = {n: _cpu_seconds(sup.children[n].proc.pid) for n in names}
+        cpu0["bench+router"] = _cpu_seconds(os.getpid())
+        w0 = time.monotonic()
+        wall0_ns = time.time_ns()
+        task = progress.add_task(f"{rate_hz:g} Hz measuring", total=duration_s)
+        while (el := time.monotonic() - w0) < duration_s:
+            take()
+            sup.poll()
+            progress.update(task, completed=el)
+            time.sleep(0.1)  # progress cadence
+        wall = time.monotonic() - w0
+        cpu1 = {n: _cpu_seconds(sup.children[n].proc.pid) for n in names}
+        cpu1["bench+router"] = _cpu_seconds(os.getpid())
+        sup.poll()
+        rel1 = sup.heartbeats.get("reliability")
+        skipped1 = int(rel1[0].counters.get("frames_skipped", 0)) if rel1 else 0
+        late1 = (
+            int(sup.heartbeats["source"][0].counters.get("late_frames", 0))
+            if "source" in sup.heartbeats
+            else 0
+        )
+        sup.kill("source", signal.SIGTERM)
+        n_out = _source_frames_out(sup)
+        drain_until = time.monotonic() + 1.0
+        while time.monotonic() < drain_until:  # let in-flight costmaps arrive
+            take()
+            time.sleep(0.05)
+        take()
+    in_window = [r for r in rx if r[0] >= 0]
+    first_seq = min((r[0] for r in in_window), default=0)
+    expected = (n_out - first_seq) if n_out is not None else None
+    got_seqs = {r[0] for r in in_window}
+    dropped = (expected - len(got_seqs)) if expected is not None else None
+    stages: dict[str, list[float]] = {}
+    for r in in_window:
+        for k, v in r[3].items():
+            stages.setdefault(k, []).append(v)
+    published_rate = (expected / (wall + 1e-9)) if expected else 0.0
+    result = {
+        "rate_hz": rate_hz,
+        "window_s": round(wall, 3),
+        "wall_clock_start_ns": wall0_ns,
+        "frames_published": expected,
+        "costmaps_received": len(got_seqs),
+        "dropped": dropped,
+        "drop_rate": round(dropped / expected, 5) if expected and dropped is not None else None,
+        "fallback_costmaps": sum(1 for r in in_window if r[2]),
+        "reliability_skipped": skipped1 - skipped0,
+        "source_late_frames": late1 - late0,
+        "source_achieved_hz": round(published_rate, 2),
+        "end_to_end_ms": _pct([r[1] for r in in_window]),
+        "stages_ms": {k: _pct(v) for k, v in sorted(stages.items())},
+        "cpu_share": {n: round((cpu1[n] - cpu0[n]) / wall, 3) for n in cpu1},
+    }
+    result["sustained"] = bool(
+        expected
+        and dropped is not None
+        and dropped <= 0.01 * expected
+        and result["fallback_costmaps"] == 0
+        and published_rate >= 0.97 * rate_hz
+    )
+    return result
+
+
+def _wait_ready(sup: Any, sub: Any, timeout_s: float) -> None:
+    """Until a non-fallback costmap arrives (all services up, reliability flowing)."""
+    from glareguard.errors import ServiceError
+    from schemas import codec
+    from schemas.messages import Costmap
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for name, code in sup.poll():
+            raise ServiceError(f"service {name} exited with code {code}: {sup.last_log_line(name)}")
+        s = sub.recv(timeout_s=0.2)
+        if s is not None and not codec.decode(s.payload, Costmap).fallback:
+            return
+    raise ServiceError(f"the pipeline did not produce a drm_rgf costmap within {timeout_s:.0f} s")
+
+
+def run_pipeline_bench(
+    out: Path,
+    rate_hz: float,
+    duration_s: float,
+    ramp_rates: list[float],
+    ramp_duration_s: float,
+    warmup_s: float,
+    router: str | None,
+    console: Console,
+    overrides: dict[str, list[str]] | None = None,
+    prerender_frames: int = 60,
+) -> dict[str, Any]:
+    from glareguard.bus import BusSettings
+    from glareguard.bus.zenoh_transport import ZenohTransport
+    from glareguard.launch.supervisor import Supervisor, UpOptions
+    from schemas import keys
+
+    router = router or f"tcp/127.0.0.1:{_free_port()}"
+    opts = UpOptions(
+        robot_id="bench",
+        router=router,
+        monitor_port=_free_port(),
+        rate_hz=rate_hz,
+        prerender_frames=prerender_frames,
+        overrides=dict(overrides or {}),
+    )
+    report: dict[str, Any] = {
+        "host": {
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "processor": platform.processor(),
+        },
+        "definitions": DEFINITIONS,
+        "goals": {"p50_ms": 20.0, "p99_ms": 33.0, "dropped_at_30fps": 0, "sustained_fps": 60.0},
+    }
+    console.print(f"bench pipeline: router {router}, logs in ", end="")
+    with Supervisor(opts) as sup:
+        console.print(str(sup.log_dir))
+        with ZenohTransport(BusSettings(mode="peer", connect=[router], listen=["tcp/127.0.0.1:0"])) as bus:
+            sub = bus.subscribe(keys.costmap("bench"), capacity=16384)
+            _wait_ready(sup, sub, 180.0)
+            report["main"] = measure(sup, sub, rate_hz, duration_s, warmup_s, console)
+            ramp: list[dict[str, Any]] = []
+            for r in ramp_rates:
+                sup.opts.rate_hz = r
+                sup.spawn("source")
+                _wait_ready(sup, sub, 120.0)
+                step = measure(sup, sub, r, ramp_duration_s, min(warmup_s, 3.0), console)
+                ramp.append(step)
+                if not step["sustained"]:
+                    break
+            report["ramp"] = ramp
+    sustained = [s["rate_hz"] for s in [report["main"], *report["ramp"]] if s["sustained"]]
+    report["highest_sustained_rate_hz"] = max(sustained) if sustained else None
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    _print(report, console)
+    console.print(f"wrote {out}")
+    return report
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _fmt(v: Any) -> str:
+    return "–" if v is None else (f"{v:.1f}" if isinstance(v, float) else str(v))
+
+
+def _print(report: dict[str, Any], console: Console) -> None:
+    table = Table(title="glareguard pipeline (all services on this host)")
+    for col in (
+        "rate Hz",
+        "window s",
+        "published",
+        "received",
+        "dropped",
+        "e2e p50 ms",
+        "e2e p99 ms",
+        "sustained",
+    ):
+        table.add_column(col, justify="right")
+    for step in [report["main"], *report["ramp"]]:
+        e = step["end_to_end_ms"]
+        table.add_row(
+            _fmt(step["rate_hz"]),
+            _fmt(step["window_s"]),
+            _fmt(step["frames_published"]),
+            _fmt(step["costmaps_received"]),
+            _fmt(step["dropped"]),
+            _fmt(e["p50"]),
+            _fmt(e["p99"]),
+            "yes" if step["sustained"] else "no",
+        )
+    console.print(table)
+    cpu = Table(
+        title=f"CPU share at {report['main']['rate_hz']:g} Hz (1.0 = one core; host has {report['host']['cpu_count']})"
+    )
+    cpu.add_column("process")
+    cpu.add_column("share", justify="right")
+    for name, share in report["main"]["cpu_share"].items():
+        cpu.add_row(name, _fmt(share))
+    console.print(cpu)
+    stages = Table(title="per-stage ms at the main rate (p50 / p99)")
+    stages.add_column("stage")
+    stages.add_column("p50", justify="right")
+    stages.add_column("p99", justify="right")
+    for name, s in report["main"]["stages_ms"].items():
+        stages.add_row(name, _fmt(s["p50"]), _fmt(s["p99"]))
+    console.print(stages)
+    console.print(f"highest sustained rate: {_fmt(report['highest_sustained_rate_hz'])} Hz")
+    for k, v in report["definitions"].items():
+        console.print(f"  [dim]{k}: {v}[/]")

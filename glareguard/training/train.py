@@ -106,7 +106,11 @@ def prepare_cache(
         cpath = cache_dir / tag / path.name
         if not cache_is_current(cpath, settings.reference, settings.target):
             seq = load_sequence(path)
-            task = progress.add_task(f"reference {path.name}", total=len(seq.depth_m), info="") if progress else None
+            task = (
+                progress.add_task(f"reference {path.name}", total=len(seq.depth_m), info="")
+                if progress
+                else None
+            )
 
             def tick(n: int, task: Any = task) -> None:
                 if progress is not None and task is not None:

@@ -152,9 +152,28 @@ def watch_cmd(
         )
 
 
+def examples_cmd(
+    out: Annotated[Path, typer.Option(help="folder of the example configs")] = Path("deploy/zenoh"),
+    check: Annotated[bool, typer.Option(help="only check that the files are up to date")] = False,
+) -> None:
+    """Write (or --check) the example zenoh configs in deploy/zenoh/ from the generator."""
+    from glareguard.deploy.examples import drift, write_examples
+    from glareguard.errors import ConfigError
+
+    if check:
+        stale = drift(out)
+        if stale:
+            raise ConfigError(f"example configs are out of date: {', '.join(stale)} (run glareguard deploy examples)")
+        console.print("example configs are up to date")
+        return
+    for path in write_examples(out):
+        console.print(f"wrote {path}")
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     app.command("router")(router_cmd)
     app.command("certs")(certs_cmd)
     deploy_app.command("init")(init_cmd)
     deploy_app.command("watch")(watch_cmd)
+    deploy_app.command("examples")(examples_cmd)
     app.add_typer(deploy_app, name="deploy")

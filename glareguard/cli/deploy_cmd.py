@@ -163,7 +163,9 @@ def examples_cmd(
     if check:
         stale = drift(out)
         if stale:
-            raise ConfigError(f"example configs are out of date: {', '.join(stale)} (run glareguard deploy examples)")
+            raise ConfigError(
+                f"example configs are out of date: {', '.join(stale)} (run glareguard deploy examples)"
+            )
         console.print("example configs are up to date")
         return
     for path in write_examples(out):

@@ -21,7 +21,9 @@ def make_model(
     from onnx import TensorProto, helper
 
     inp = helper.make_tensor_value_info("input", TensorProto.FLOAT, [1, channels, height, width])
-    out = helper.make_tensor_value_info("reliability", TensorProto.FLOAT, list(out_shape or (1, 1, height, width)))
+    out = helper.make_tensor_value_info(
+        "reliability", TensorProto.FLOAT, list(out_shape or (1, 1, height, width))
+    )
     nodes = [
         helper.make_node("ReduceMean", ["input"], ["m"], axes=[1], keepdims=1),
         helper.make_node("Sigmoid", ["m"], ["reliability"]),

@@ -154,7 +154,10 @@ def bridge_cmd(
     from glareguard.interop.relay import RelaySettings, run_relay
     from glareguard.settings import load_settings
 
-    overrides = ["ros.enabled=true", *(set_ or [])]  # the point of this command; --set ros.enabled=false to drop it
+    overrides = [
+        "ros.enabled=true",
+        *(set_ or []),
+    ]  # the point of this command; --set ros.enabled=false to drop it
     if foxglove:
         overrides.append("foxglove.enabled=true")
     if record is not None:
@@ -256,7 +259,20 @@ def echo_cmd(
         )
 
 
+def bench_ros_cmd(
+    out: Annotated[Path, typer.Option(help="JSON report")] = Path("bench-ros.json"),
+    reps: Annotated[int, typer.Option(help="calls per codec measurement")] = 200,
+    maps: Annotated[int, typer.Option(help="maps sent in the loopback run")] = 100,
+    rate: Annotated[float, typer.Option(help="loopback publish rate (Hz)")] = 20.0,
+) -> None:
+    """OccupancyGrid CDR encode/decode vs rosbags, rmw_zenoh loopback latency, late joiner, Foxglove logging."""
+    from glareguard.bench.ros import run_ros_bench
+
+    run_ros_bench(out, reps, maps, rate, console)
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    bench_app.command("ros")(bench_ros_cmd)
     app.command("import")(import_cmd)
     app.command("record")(record_cmd)
     ros_app.command("bridge")(bridge_cmd)

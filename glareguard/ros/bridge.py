@@ -225,6 +225,7 @@ class Received(Generic[T]):
     key: str
     attachment: rz.Attachment
     message: T
+    received_ns: int = 0  # time.time_ns() when the sample arrived (same clock as the attachment)
 
 
 class RmwTopicChecker(Generic[T]):
@@ -254,6 +255,7 @@ class RmwTopicChecker(Generic[T]):
             raise TransportError(f"cannot subscribe {self.key}: {exc}") from exc
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        arrived_ns = time.time_ns()
         key = str(sample.key_expr)
         try:
             rz.parse_topic_key(key)
@@ -267,7 +269,7 @@ class RmwTopicChecker(Generic[T]):
                 self._cond.notify_all()
             return
         with self._cond:
-            self.received.append(Received(key, att, message))
+            self.received.append(Received(key, att, message, arrived_ns))
             self._cond.notify_all()
 
     def wait_for(self, count: int, timeout_s: float) -> list[Received[T]]:

@@ -192,3 +192,50 @@ def test_big_endian_payload_is_read() -> None:
     raw = SpeedLimit(Header(Time(1, 2), "x"), False, 1.5).serialize(endianness=Endianness.Big)
     assert raw[:2] == b"\x00\x00"
     assert m.decode_speed_limit(raw) == m.SpeedLimit(m.Header(m.Time(1, 2), "x"), False, 1.5)
+
+
+def test_rosbags_serialises_the_same_bytes() -> None:
+    """A third implementation (rosbags' CDR serialiser, with its Jazzy type store) agrees byte for byte."""
+    from rosbags.typesys import Stores, get_typestore
+
+    ours = m.occupancy_grid_from_costmap(
+        np.array([[0, 254, 255]], np.uint8), 0.05, (-1.0, 2.0), "map", 3_000_000_004
+    )
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    t = ts.types
+    stamp = t["builtin_interfaces/msg/Time"](sec=3, nanosec=4)
+    theirs = t["nav_msgs/msg/OccupancyGrid"](
+        header=t["std_msgs/msg/Header"](stamp=stamp, frame_id="map"),
+        info=t["nav_msgs/msg/MapMetaData"](
+            map_load_time=stamp,
+            resolution=ours.info.resolution,
+            width=3,
+            height=1,
+            origin=t["geometry_msgs/msg/Pose"](
+                position=t["geometry_msgs/msg/Point"](x=-1.0, y=2.0, z=0.0),
+                orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+            ),
+        ),
+        data=np.array([0, 100, -1], np.int8),
+    )
+    assert bytes(ts.serialize_cdr(theirs, "nav_msgs/msg/OccupancyGrid")) == m.encode_occupancy_grid(ours)
+    # nav2_msgs is not in rosbags' type store: register it from its .msg text.
+    from rosbags.typesys import get_types_from_msg
+
+    if "nav2_msgs/msg/SpeedLimit" not in t:
+        ts.register(
+            get_types_from_msg(
+                "std_msgs/Header header\nbool percentage\nfloat64 speed_limit", "nav2_msgs/msg/SpeedLimit"
+            )
+        )
+    sl = ts.types["nav2_msgs/msg/SpeedLimit"]
+    raw = ts.serialize_cdr(
+        sl(header=t["std_msgs/msg/Header"](stamp=stamp, frame_id="b"), percentage=True, speed_limit=30.0),
+        "nav2_msgs/msg/SpeedLimit",
+    )
+    assert bytes(raw) == m.encode_speed_limit(m.SpeedLimit(m.Header(m.Time(3, 4), "b"), True, 30.0))
+    # rosbags' own REP-2011 hasher agrees too.
+    from glareguard.ros.typehash import type_hash
+
+    assert ts.hash_rihs01("nav2_msgs/msg/SpeedLimit") == type_hash("nav2_msgs/msg/SpeedLimit")
+    assert ts.hash_rihs01("nav_msgs/msg/OccupancyGrid") == type_hash("nav_msgs/msg/OccupancyGrid")

@@ -140,7 +140,7 @@ def record_cmd(
 
 
 def bridge_cmd(
-    config: Annotated[Path | None, typer.Option(help="relay settings, e.g. deploy/ros-bridge.yaml")] = None,
+    config: Annotated[Path | None, typer.Option(help="relay settings, e.g. deploy/ros.yaml")] = None,
     set_: Annotated[
         list[str] | None, typer.Option("--set", help="override, e.g. ros.domain_id=3 (repeatable)")
     ] = None,

@@ -47,7 +47,7 @@ class FoxgloveSettings(BaseModel):
 
 
 class RelaySettings(BaseModel):
-    """The relay service (``deploy/ros-bridge.yaml``): which robot, which bus, which sinks."""
+    """The relay service (``deploy/ros.yaml``): which robot, which bus, which sinks."""
 
     model_config = ConfigDict(extra="forbid")
 

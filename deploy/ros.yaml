@@ -1,4 +1,4 @@
-# ROS 2 / Foxglove relay: `glareguard ros bridge --config deploy/ros-bridge.yaml`
+# ROS 2 / Foxglove relay ("ros" service): `glareguard ros bridge --config deploy/ros.yaml`
 # Subscribes glareguard/<robot_id>/{costmap,slowdown,reliability} and republishes them.
 robot_id: robot
 bus:

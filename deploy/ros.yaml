@@ -24,3 +24,4 @@ foxglove:
   host: 127.0.0.1
   port: 8765
 record: null                   # or a .mcap path
+heartbeat_period_s: 1.0

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from glareguard.bus.service import ServiceBase
 from glareguard.bus.settings import BusSettings
 from glareguard.bus.transport import Subscription, Transport
 from glareguard.errors import RecordingError, SchemaError
@@ -56,6 +57,7 @@ class RelaySettings(BaseModel):
     ros: RosSettings = Field(default_factory=RosSettings)
     foxglove: FoxgloveSettings = Field(default_factory=FoxgloveSettings)
     record: Path | None = Field(default=None, description="MCAP file to record everything to")
+    heartbeat_period_s: float = Field(default=1.0, gt=0)
 
 
 class BusRelay:
@@ -100,10 +102,13 @@ class BusRelay:
                     self.rejected.append(f"{sample.key}: {exc}")
         return n
 
-    def run(self, stop: threading.Event, idle_s: float = 0.01) -> None:
-        """Pump until ``stop`` is set; sleeps ``idle_s`` only when nothing was waiting."""
+    def run(self, stop: threading.Event, idle_s: float = 0.01, tick: Any = None) -> None:
+        """Pump until ``stop`` is set; waits ``idle_s`` only when nothing was waiting; ``tick()`` each turn."""
         while not stop.is_set():
-            if self.pump() == 0:
+            n = self.pump()
+            if tick is not None:
+                tick()
+            if n == 0:
                 stop.wait(idle_s)
 
     def _handle(self, name: str, key: str, payload: bytes, received_ns: int) -> None:
@@ -178,9 +183,26 @@ def run_relay(settings: RelaySettings, stop: threading.Event, on_ready: Any = No
             rec = stack.enter_context(FoxgloveView(serve=False, mcap_path=settings.record))
         relay = BusRelay(bus, settings.robot_id, ros=ros, view=view, record=rec)
         stack.callback(relay.close)
+        # A service like the others: liveliness token and heartbeats as "ros", so `glareguard up` and
+        # the monitor see it.
+        svc = ServiceBase(bus, settings.robot_id, "ros", heartbeat_period_s=settings.heartbeat_period_s)
+        svc.mode = (
+            "+".join(name for name, on in (("ros", ros), ("foxglove", view), ("mcap", rec)) if on is not None)
+            or "idle"
+        )
+        svc.state = "ok"
+
+        def tick() -> None:
+            svc.counters.update(relay.relayed)
+            svc.counters["bad_messages"] = len(relay.rejected)
+            svc.heartbeat()
+
         if on_ready is not None:
             on_ready(relay, ros, view)
-        relay.run(stop)
+        try:
+            relay.run(stop, tick=tick)
+        finally:
+            svc.stopping()
         return dict(relay.relayed)
 
 

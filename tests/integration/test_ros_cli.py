@@ -15,7 +15,7 @@ from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.ros import messages as m
 from glareguard.ros.bridge import OCCUPANCY_GRID, RmwTopicChecker, open_session, zenoh_config
 from schemas import codec, keys
-from schemas.messages import Costmap, Header
+from schemas.messages import Costmap, Header, Heartbeat
 from tests.integration import _rosbag_factory as f
 
 CLI = [sys.executable, "-m", "glareguard"]
@@ -53,6 +53,7 @@ def test_ros_bridge_cli_relays_costmaps(tmp_path: Path) -> None:
     occ = np.zeros((10, 12), np.int8)
     occ[2, 3] = 100
     with ZenohTransport(BusSettings(mode="peer", listen=[bus_ep], connect=[])) as bus:
+        heartbeats = bus.subscribe(keys.status("r7", "ros"), capacity=8)
         proc = subprocess.Popen(
             [*CLI, "ros", "bridge", "--duration-s", "60",
              "--set", f"bus.connect=[{bus_ep}]", "--set", "bus.listen=[]",
@@ -86,6 +87,13 @@ def test_ros_bridge_cli_relays_costmaps(tmp_path: Path) -> None:
             grid = checker.received[0].message
             assert np.array_equal(grid.data, occ) and grid.info.resolution == np.float32(0.1)
             checker.close()
+            # The relay is a service like the others: it heartbeats as "ros" with its counters.
+            hb = None
+            while hb is None or hb.counters.get("costmap", 0) < 1:
+                sample = heartbeats.recv(timeout_s=5.0)
+                assert sample is not None, "no heartbeat from the ros service"
+                hb = codec.decode(sample.payload, Heartbeat)
+            assert hb.service == "ros" and hb.state == "ok" and hb.mode == "ros"
         finally:
             if session is not None:
                 session.close()  # type: ignore[no-untyped-call]

@@ -7,11 +7,14 @@ from __future__ import annotations
 import json
 import logging
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
 from rich.table import Table
+
+if TYPE_CHECKING:
+    from glareguard.deploy.compact import Encoding
 
 console = Console()
 deploy_app = typer.Typer(help="Robot + edge deployment: configs, credentials, probes.", no_args_is_help=True)
@@ -131,6 +134,7 @@ def watch_cmd(
     duration_s: Annotated[
         float | None, typer.Option(help="stop after this long (default: until SIGTERM)")
     ] = None,
+    encoding: Annotated[str, typer.Option(help="full | zlib: which costmap key to follow")] = "full",
 ) -> None:
     """Subscribe to robots' costmaps; count sequence gaps, latency, bytes/s; write stats JSON."""
     import signal
@@ -141,6 +145,7 @@ def watch_cmd(
     from glareguard.bus import BusSettings, open_transport
     from glareguard.deploy.watch import run_watch
 
+    enc = _encoding(encoding)
     zenoh.init_log_from_env_or("error")
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -148,8 +153,56 @@ def watch_cmd(
     # connect=[] keeps the endpoints of the config file.
     with open_transport(BusSettings(mode="client", config_file=config, connect=[])) as bus:
         run_watch(
-            bus, robot, out, interval_s=interval_s, health_url=health_url, stop=stop, duration_s=duration_s
+            bus,
+            robot,
+            out,
+            interval_s=interval_s,
+            health_url=health_url,
+            stop=stop,
+            duration_s=duration_s,
+            encoding=enc,
         )
+
+
+def _encoding(text: str) -> Encoding:
+    from glareguard.deploy.compact import ENCODINGS
+    from glareguard.errors import ConfigError
+
+    for enc in ENCODINGS:
+        if enc == text:
+            return enc
+    raise ConfigError(f"--encoding must be one of {', '.join(ENCODINGS)}, got {text!r}")
+
+
+def compact_cmd(
+    config: Annotated[
+        Path, typer.Option(help="zenoh client config of the compactor (ROBOT-compactor.json5)")
+    ],
+    robot: Annotated[str, typer.Option(help="robot id")],
+) -> None:
+    """Republish a robot's costmaps zlib-compressed on glareguard/<robot>/costmap/zlib (robot host)."""
+    import signal
+    import threading
+
+    import zenoh
+
+    from glareguard.bus import BusSettings, open_transport
+    from glareguard.bus.service import ServiceBase
+    from glareguard.deploy.compact import CompactRelay
+
+    zenoh.init_log_from_env_or("error")
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    with open_transport(BusSettings(mode="client", config_file=config, connect=[])) as bus:
+        base = ServiceBase(bus, robot, "compactor")
+        base.state = "ok"
+        relay = CompactRelay(bus, robot)
+        while not stop.is_set():
+            relay.pump(0.1)
+            base.counters.update(relayed=relay.relayed, bytes_in=relay.bytes_in, bytes_out=relay.bytes_out)
+            base.heartbeat()
+        base.stopping()
 
 
 def examples_cmd(
@@ -178,4 +231,5 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     deploy_app.command("init")(init_cmd)
     deploy_app.command("watch")(watch_cmd)
     deploy_app.command("examples")(examples_cmd)
+    deploy_app.command("compact")(compact_cmd)
     app.add_typer(deploy_app, name="deploy")

@@ -87,11 +87,20 @@ ROLES: dict[str, Role] = {
             "token": ("alive/fusion",),
         },
     ),
+    # Republishes fusion's costmaps compressed for links (glareguard.deploy.compact).
+    "compactor": Role(
+        "compactor",
+        {
+            "subscribe": ("costmap",),
+            "publish": ("costmap/zlib", "status/compactor"),
+            "token": ("alive/compactor",),
+        },
+    ),
     # The monitor reads everything a robot publishes except raw frames; it may only announce itself.
     "monitor": Role(
         "monitor",
         {
-            "subscribe": ("costmap", "reliability", "slowdown", "status/*"),
+            "subscribe": ("costmap", "costmap/zlib", "reliability", "slowdown", "status/*"),
             "query": ("costmap", "slowdown"),
             "watch": ("alive/*",),
             "publish": ("status/monitor",),
@@ -102,7 +111,7 @@ ROLES: dict[str, Role] = {
     "viewer": Role(
         "viewer",
         {
-            "subscribe": ("costmap", "slowdown", "status/*"),
+            "subscribe": ("costmap", "costmap/zlib", "slowdown", "status/*"),
             "query": ("costmap", "slowdown"),
             "watch": ("alive/*",),
         },
@@ -111,7 +120,7 @@ ROLES: dict[str, Role] = {
     "edge_link": Role(
         "edge_link",
         {
-            "subscribe": ("costmap", "reliability", "slowdown", "status/*"),
+            "subscribe": ("costmap", "costmap/zlib", "reliability", "slowdown", "status/*"),
             "query": ("costmap", "slowdown"),
             "watch": ("alive/*",),
         },
@@ -120,7 +129,7 @@ ROLES: dict[str, Role] = {
     "robot_link": Role(
         "robot_link",
         {
-            "publish": ("costmap", "reliability", "slowdown", "status/*"),
+            "publish": ("costmap", "costmap/zlib", "reliability", "slowdown", "status/*"),
             "queryable": ("costmap", "slowdown"),
             "token": ("alive/*",),
         },

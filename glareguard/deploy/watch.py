@@ -27,6 +27,7 @@ import numpy as np
 
 from glareguard.bus.ring import Sample
 from glareguard.bus.transport import Transport
+from glareguard.deploy.compact import Encoding, costmap_key, payload_of
 from glareguard.deploy.seqgaps import SeqTracker
 
 
@@ -122,12 +123,12 @@ def fetch_health(url: str, timeout_s: float = 1.0) -> dict[str, Any]:
 class Watcher:
     """Subscribes to the costmaps, heartbeats and liveliness of ``robot_ids`` on ``transport``."""
 
-    def __init__(self, transport: Transport, robot_ids: list[str], decode: bool = True) -> None:
+    def __init__(self, transport: Transport, robot_ids: list[str], encoding: Encoding = "full") -> None:
         from schemas import keys
 
         self.robots = {r: RobotStats(r) for r in robot_ids}
-        self.decode = decode
-        self._subs = {r: transport.subscribe(keys.costmap(r), capacity=4096) for r in robot_ids}
+        self.encoding: Encoding = encoding
+        self._subs = {r: transport.subscribe(costmap_key(r, encoding), capacity=4096) for r in robot_ids}
         self._status = {r: transport.subscribe(keys.status(r), capacity=256) for r in robot_ids}
         self._alive = {r: transport.liveliness(keys.alive(r)) for r in robot_ids}
         self._slowdown = {r: transport.subscribe(keys.slowdown(r), capacity=256) for r in robot_ids}
@@ -140,7 +141,7 @@ class Watcher:
         from schemas.messages import Costmap
 
         try:
-            cm = codec.decode(sample.payload, Costmap)
+            cm = codec.decode(payload_of(sample.payload, self.encoding), Costmap)
         except SchemaError:
             stats.bad += 1
             return
@@ -182,6 +183,7 @@ class Watcher:
         return {
             "t": now,
             "pid": os.getpid(),
+            "encoding": self.encoding,
             "uptime_s": now - self.started_s,
             "robots": {r: s.summary(now) for r, s in self.robots.items()},
             "health": self.health,
@@ -196,10 +198,11 @@ def run_watch(
     health_url: str | None = None,
     stop: threading.Event | None = None,
     duration_s: float | None = None,
+    encoding: Encoding = "full",
 ) -> dict[str, Any]:
     """Pump until ``stop`` (or ``duration_s``), writing the snapshot to ``out`` every ``interval_s``."""
     stop = stop or threading.Event()
-    watcher = Watcher(transport, robot_ids)
+    watcher = Watcher(transport, robot_ids, encoding)
     end = None if duration_s is None else time.monotonic() + duration_s
     next_write = 0.0
     while not stop.is_set() and (end is None or time.monotonic() < end):

@@ -33,7 +33,7 @@ from glareguard.deploy.acl import Subject, acl_config
 from glareguard.errors import ConfigError
 from schemas.messages import ROBOT_ID_PATTERN
 
-ROBOT_SERVICES = ("source", "reliability", "fusion")
+ROBOT_SERVICES = ("source", "reliability", "fusion", "compactor")
 EDGE_CLIENTS = ("monitor", "viewer")
 LOCAL_PORT = 7447
 TLS_PORT = 7443

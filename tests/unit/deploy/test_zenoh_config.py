@@ -81,8 +81,8 @@ def test_render_all_writes_configs_dictionaries_and_keeps_passwords(tmp_path: Pa
     p = plan(tmp_path)
     written = render_all(p)
     assert set(written) == {
-        "r1-router", "r1-source", "r1-reliability", "r1-fusion", "r1-monitor", "r1-viewer",
-        "r2-router", "r2-source", "r2-reliability", "r2-fusion", "r2-monitor", "r2-viewer",
+        "r1-router", "r1-source", "r1-reliability", "r1-fusion", "r1-compactor", "r1-monitor", "r1-viewer",
+        "r2-router", "r2-source", "r2-reliability", "r2-fusion", "r2-compactor", "r2-monitor", "r2-viewer",
         "edge-router", "edge-monitor", "edge-viewer",
     }  # fmt: skip
     for path in written.values():
@@ -91,7 +91,9 @@ def test_render_all_writes_configs_dictionaries_and_keeps_passwords(tmp_path: Pa
     users = dict(
         line.split(":", 1) for line in (tmp_path / "credentials/r1-router.users").read_text().splitlines()
     )
-    assert set(users) == {"r1-source", "r1-reliability", "r1-fusion", "r1-monitor", "r1-viewer", "edge"}
+    assert set(users) == {
+        "r1-source", "r1-reliability", "r1-fusion", "r1-compactor", "r1-monitor", "r1-viewer", "edge",
+    }  # fmt: skip
     fusion = json.loads(written["r1-fusion"].read_text())
     assert fusion["mode"] == "client"
     assert fusion["connect"]["endpoints"] == ["tcp/127.0.0.1:7447"]

@@ -1,7 +1,9 @@
 """Emergency stop (a Nav2 collision-monitor "stop" polygon): lethal cells in a box ahead of the robot.
 
-The box is the footprint's width (2 r) and reaches from the robot's centre to ``r + stop_distance``
-ahead. Only lethal cells (254: a cell the map holds as occupied) count; inflation does not stop the robot.
+The box reaches from the robot's centre to ``r + stop_distance`` ahead and is as wide as the footprint
+less one cell (2 r - res): a lethal cell whose centre is inside it would overlap the footprint on the
+way, while a path the planner kept outside the inscribed radius (every cell > r from lethal centres)
+passes without stopping. Only lethal cells (254: a cell the map holds as occupied) count; inflation does not stop the robot.
 """
 
 from __future__ import annotations
@@ -39,4 +41,5 @@ def lethal_ahead(
     ch, sh = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
     fwd = dx * ch + dy * sh
     lat = -dx * sh + dy * ch
-    return bool(np.any((fwd >= 0.0) & (fwd <= reach) & (np.abs(lat) <= radius_m)))
+    half = radius_m - 0.5 * res
+    return bool(np.any((fwd >= 0.0) & (fwd <= reach) & (np.abs(lat) <= half)))

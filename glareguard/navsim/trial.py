@@ -166,8 +166,10 @@ def run_trial(
         else:
             path_index = nearest_index(path_xy, pose, path_index)
             cap = sd.slow_speed_mps if degraded else rob.max_speed_mps
-            v_cmd, w_cmd = follow(path_xy, pose, path_index, goal_xy_m, cap, settings.controller, rob)
-        if pause_left > 0.0:
+            v_cmd, w_cmd = follow(
+                path_xy, pose, path_index, goal_xy_m, cap, settings.controller, rob, costs, frame
+            )
+        if pause_left > 1e-9:
             elapsed = sd.pause_s - pause_left
             v_cmd = 0.0
             w_cmd = (

@@ -123,8 +123,13 @@ def _render(state: np.ndarray, tex: np.ndarray, out: np.ndarray) -> None:
                     out[v, u] = k
 
 
-def value_noise(width: int, height: int, cell_px: float, rng: np.random.Generator) -> npt.NDArray[np.float32]:
-    """A smooth random field in [0, 1] of shape (height, width): bilinear value noise, two octaves."""
+def value_noise(
+    width: int, height: int, cell_px: float, rng: np.random.Generator, uniform: bool = False
+) -> npt.NDArray[np.float32]:
+    """A smooth random field in [0, 1] of shape (height, width): bilinear value noise, two octaves.
+
+    With ``uniform`` the values are replaced by their ranks, so the field is uniform on [0, 1] and
+    ``field < p`` covers a share p of the image in smooth, coherent patches."""
     out = np.zeros((height, width), np.float64)
     for octave, weight in ((1.0, 0.65), (0.5, 0.35)):
         cp = max(cell_px * octave, 2.0)
@@ -140,4 +145,8 @@ def value_noise(width: int, height: int, cell_px: float, rng: np.random.Generato
         g10 = grid[np.ix_(y0 + 1, x0)]
         g11 = grid[np.ix_(y0 + 1, x0 + 1)]
         out += weight * ((g00 * (1 - fx) + g01 * fx) * (1 - fy) + (g10 * (1 - fx) + g11 * fx) * fy)
+    if uniform:
+        ranks = np.empty(out.size, np.float64)
+        ranks[np.argsort(out, axis=None)] = np.arange(out.size) / out.size
+        return ranks.reshape(out.shape).astype(np.float32)
     return out.astype(np.float32)

@@ -76,6 +76,7 @@ def corrupt(
     height, width = depth_gt.shape
     gh, gw = gauss.shape
     sigma0 = params[P.P_SUBPIX]
+    sun_on = 1.0 if sun.max() > 0.0 else 0.0
     quant = params[P.P_QUANT]
     for v in range(height):
         for u in range(width):
@@ -113,6 +114,11 @@ def corrupt(
                 elif zs != z:
                     c = 6
                 glossy = 0.0
+            elif m == M.WINDOW:
+                # A window is glass to the outdoors: the pattern leaves (no return) or the sky saturates it.
+                zs = glass_return(z, 0.0, 0.0, 0.0, a, b, params[P.P_GLASS_SEE], params[P.P_GLASS_HOLE], 1e30)
+                if zs == 0.0:
+                    c = 9 if params[P.P_SUN_HOLE] < 1e3 and sun_on > 0.0 else 8
             if c == 0 and zs == z:
                 # 2. Sunlight saturation and speckle.
                 se = sun_effect(sun[v, u], b, params[P.P_SUN_HOLE], params[P.P_SPECKLE], h1)
@@ -139,7 +145,7 @@ def corrupt(
                     )
                     if edge_hole(depth_gt, v, u, z, params[P.P_EDGE], h2):
                         c = 1
-                    elif weak_return_hole(z, table[m, M.IR_ALBEDO], params[P.P_DARK], h2):
+                    elif weak_return_hole(z, table[m, M.IR_ALBEDO], params[P.P_DARK], params[P.P_FAR], b, h2):
                         c = 2
                     elif grazing_hole(cos_inc, glossy, params[P.P_GRAZE], a):
                         c = 3
@@ -153,7 +159,7 @@ def corrupt(
             off = 0.0
             k = spike_map[v, u]
             if k >= 0:
-                off = spike_offset(spike_values[k], glossy, b)
+                off = spike_offset(spike_values[k], glossy, b, fb / zs, params[P.P_SPIKE_EXP])
                 if c == 0:
                     c = 12
             # 6. Base noise and quantisation, then the valid range.

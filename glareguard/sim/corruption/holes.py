@@ -28,9 +28,13 @@ def edge_hole(depth, v: int, u: int, z: float, p_edge: float, h: float) -> bool:
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def weak_return_hole(z: float, ir_albedo: float, p_dark: float, h: float) -> bool:
-    """Dropout probability grows with (1 - IR albedo) and with range squared."""
+def weak_return_hole(z: float, ir_albedo: float, p_dark: float, p_far: float, lf: float, h: float) -> bool:
+    """Dropout grows with (1 - IR albedo) and with range: the projected dots fade with distance, so
+    beyond a few metres the matcher loses confidence over patches (``lf`` gives them coherent shapes)."""
     p = p_dark * (1.0 - ir_albedo) * (0.3 + (z / 4.0) ** 2)
+    r = z / 10.0
+    if p_far > 0.0 and lf < p_far * 10.0 * r * r * r * r * r * r:
+        return True
     return h < p
 
 

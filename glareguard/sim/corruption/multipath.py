@@ -15,7 +15,14 @@ from numba import njit
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def spike_offset(blob_value: float, glossy: float, within: float) -> float:
-    """Disparity offset (px) of a pixel inside a spike blob; ``within`` in [0, 1] adds a gentle ramp."""
+def spike_offset(
+    blob_value: float, glossy: float, within: float, disparity_px: float, exponent: float
+) -> float:
+    """Disparity offset (px) of a pixel inside a spike blob; ``within`` in [0, 1] adds a gentle ramp.
+
+    The offset scales as ``(d / 10 px) ** exponent``: 0 is a constant disparity error (depth error
+    growing with z^2, wrong-dot matches), 1 a constant *relative* depth error (a matching window
+    biased by a fraction of the disparity, as on slanted or partly specular patches)."""
     gain = 1.3 if glossy > 0.5 else 1.0
-    return blob_value * gain * (0.8 + 0.4 * within)
+    scale = (disparity_px / 10.0) ** exponent if exponent != 0.0 else 1.0
+    return blob_value * gain * (0.8 + 0.4 * within) * scale

@@ -31,8 +31,10 @@ GLARE_LEVELS: tuple[str, ...] = ("L0", "L1", "L2")
     P_SUN_HOLE,
     P_SPECKLE,
     P_SUN_SIGMA,
+    P_FAR,
+    P_SPIKE_EXP,
     N_PARAMS,
-) = range(14)
+) = range(16)
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,7 @@ class GlareProfile:
     # IR-pattern loss (holes.py).
     edge_p: float = 0.5
     dark_p: float = 0.05
+    far_p: float = 0.1  # coherent dropout of faint far patterns (share ~ far_p * 10 (z/10)^6)
     graze_cos: float = 0.0
     # Specular glare (specular.py): thresholds on the modulated specular radiance.
     spec_hole_t: float = 9.0
@@ -63,6 +66,7 @@ class GlareProfile:
     sun_hole_t: float = 9.0
     speckle_p: float = 0.0
     sun_sigma: float = 1.0
+    spike_exponent: float = 0.0  # spike offset ~ (disparity / 10 px) ** exponent (multipath.py)
     # Image-space artifact processes (multipath.py, holes.py).
     spike_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05, value_scale=2.0))
     hole_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05))
@@ -73,53 +77,100 @@ class GlareProfile:
         a[P_SPEC_HOLE], a[P_SPEC_MIRROR], a[P_GRAZE] = self.spec_hole_t, self.spec_mirror_t, self.graze_cos
         a[P_GLASS_SEE], a[P_GLASS_HOLE], a[P_GLASS_REFL] = self.glass_see, self.glass_hole, self.glass_refl_t
         a[P_SUN_HOLE], a[P_SPECKLE], a[P_SUN_SIGMA] = self.sun_hole_t, self.speckle_p, self.sun_sigma
+        a[P_FAR] = self.far_p
+        a[P_SPIKE_EXP] = self.spike_exponent
         return a
 
 
 _BASE: dict[str, GlareProfile] = {
-    "L0": GlareProfile(),
+    "L0": GlareProfile(
+        subpixel=0.03,
+        far_p=0.08,
+        dark_p=0.01,
+        edge_p=0.3,
+        glass_see=0.0,
+        glass_hole=0.02,
+        glass_refl_t=1e9,
+        spike_exponent=1.0,
+        spike_blobs=BlobParams(
+            rate=0.4,
+            mean_life=8.0,
+            r_min_px=10.0,
+            r_max_px=40.0,
+            alpha=2.0,
+            value_scale=0.75,
+            value_sigma=0.2,
+        ),
+        hole_blobs=BlobParams(rate=0.05, mean_life=8.0, r_min_px=2.0, r_max_px=40.0),
+    ),
     "L1": GlareProfile(
         led=1.0,
         window=0.7,
         sun=0.8,
         gloss=1.0,
+        subpixel=0.05,
+        far_p=0.2,
         edge_p=0.6,
-        dark_p=0.15,
+        dark_p=0.1,
         graze_cos=0.08,
-        spec_hole_t=1.2,
-        spec_mirror_t=0.6,
-        glass_see=0.55,
-        glass_hole=0.15,
-        glass_refl_t=0.5,
-        sun_hole_t=0.9,
+        spec_hole_t=0.8,
+        spec_mirror_t=0.78,
+        glass_see=0.01,
+        glass_hole=0.5,
+        glass_refl_t=6.0,
+        sun_hole_t=0.35,
         speckle_p=0.15,
         sun_sigma=3.0,
-        spike_blobs=BlobParams(rate=0.9, mean_life=9.0, value_scale=3.0, value_sigma=0.7),
-        hole_blobs=BlobParams(rate=0.9, mean_life=9.0),
+        spike_exponent=1.0,
+        spike_blobs=BlobParams(
+            rate=7.0,
+            mean_life=9.0,
+            r_min_px=12.0,
+            alpha=1.8,
+            p_positive=0.75,
+            value_scale=0.8,
+            value_sigma=0.9,
+        ),
+        hole_blobs=BlobParams(rate=4.0, mean_life=9.0, r_min_px=12.0, alpha=1.8),
     ),
     "L2": GlareProfile(
         led=1.3,
         window=1.0,
         sun=1.6,
         gloss=1.8,
+        subpixel=0.08,
+        far_p=0.35,
         edge_p=0.8,
-        dark_p=0.35,
+        dark_p=0.3,
         graze_cos=0.16,
-        spec_hole_t=0.5,
-        spec_mirror_t=0.25,
-        glass_see=0.8,
-        glass_hole=0.12,
-        glass_refl_t=0.3,
-        sun_hole_t=0.6,
-        speckle_p=0.35,
+        spec_hole_t=0.4,
+        spec_mirror_t=0.3,
+        glass_see=0.15,
+        glass_hole=0.5,
+        glass_refl_t=2.5,
+        sun_hole_t=0.25,
+        speckle_p=0.3,
         sun_sigma=6.0,
-        spike_blobs=BlobParams(rate=2.5, mean_life=10.0, value_scale=4.0, value_sigma=0.8),
-        hole_blobs=BlobParams(rate=2.5, mean_life=10.0),
+        spike_exponent=0.7,
+        spike_blobs=BlobParams(
+            rate=20.0,
+            mean_life=10.0,
+            r_min_px=14.0,
+            alpha=1.8,
+            p_positive=0.75,
+            value_scale=1.5,
+            value_sigma=1.0,
+        ),
+        hole_blobs=BlobParams(rate=10.0, mean_life=10.0, r_min_px=14.0, alpha=1.8),
     ),
 }
 
-# Per-scene adjustments: each category's dominant failure mode (paper IV.B).
-_SCENE_TWEAKS: dict[tuple[str, str], dict[str, object]] = {}
+# Per-scene adjustments: each category's dominant failure mode (paper IV.B) adds its own artifacts, so
+# the generic blob processes are scaled down where the scene-specific ones already cover the budget.
+_SCENE_TWEAKS: dict[tuple[str, str], dict[str, object]] = {
+    # The lobby is deep (10-13 m): its far wall dominates the base-noise RMSE.
+    ("glass", "L0"): {"subpixel": 0.025, "far_p": 0.06},
+}
 
 
 def glare_profile(scene: str, level: str) -> GlareProfile:

@@ -1,0 +1,74 @@
+"""``glareguard bench sim``: frames per second of rendering + corruption on one core.
+
+Each resolution runs a fresh ``Simulator`` (corridor, glass and window scenes at L2, the costliest
+level) along a collision-free trajectory; after warm-up frames (numba compilation is cached on disk),
+every ``render`` call is timed: ray casting, RGB shading, blob rendering and the corruption kernel,
+i.e. what a consumer of ``SimFrame`` waits for. Every kernel is single-threaded.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from glareguard.camera import D435_848x480
+from glareguard.sim.scenes import SCENES, make_scene
+from glareguard.sim.simulator import Simulator
+from glareguard.sim.trajectory import make_trajectory
+
+RESOLUTIONS: tuple[tuple[int, int], ...] = ((848, 480), (320, 240))
+
+
+def run_sim_bench(
+    frames: int = 60,
+    seed: int = 0,
+    glare: str = "L2",
+    warmup: int = 3,
+    progress: Callable[[], None] | None = None,
+) -> dict[str, Any]:
+    """Time ``frames`` renders per scene and resolution; returns the JSON-ready result."""
+    rows = []
+    for width, height in RESOLUTIONS:
+        k = D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
+        times: list[float] = []
+        for scene_name in SCENES:
+            sc = make_scene(scene_name, seed)
+            traj = make_trajectory(sc, frames + warmup, seed=seed)
+            sim = Simulator(sc, glare, intrinsics=k, seed=seed)
+            for i, (x, y, yaw) in enumerate(traj.poses):
+                pose = sim.camera_pose(float(x), float(y), float(yaw))
+                t0 = time.perf_counter()
+                sim.render(pose)
+                dt = time.perf_counter() - t0
+                if i >= warmup:
+                    times.append(dt)
+                    if progress is not None:
+                        progress()
+        arr = np.asarray(times) * 1e3
+        rows.append(
+            {
+                "resolution": f"{width}x{height}",
+                "frames": len(times),
+                "median_ms": float(np.median(arr)),
+                "p90_ms": float(np.percentile(arr, 90)),
+                "mean_ms": float(arr.mean()),
+                "fps": float(1e3 / arr.mean()),
+            }
+        )
+    return {
+        "benchmark": "sim",
+        "what": "Simulator.render (ray cast + shading + corruption), scenes "
+        + ", ".join(SCENES)
+        + f", glare {glare}",
+        "threads": 1,
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "python": platform.python_version(),
+        },
+        "results": rows,
+    }

@@ -1,0 +1,280 @@
+"""CLI of the simulator area: ``glareguard sim``, ``sim stats``, ``sim corpus``, ``bench sim``."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import typer
+
+_SCENE_HELP = "corridor | glass | window"
+_LEVEL_HELP = "L0 | L1 | L2"
+
+
+def _progress(description: str, total: int):  # type: ignore[no-untyped-def]
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    prog = Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()
+    )
+    task = prog.add_task(description, total=total)
+    return prog, task
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    """Add the simulator commands."""
+    sim_app = typer.Typer(
+        help="Glare simulator: write a TUM RGB-D recording (default), calibration stats, training corpus.",
+        invoke_without_command=True,
+        no_args_is_help=False,
+    )
+    app.add_typer(sim_app, name="sim")
+
+    @sim_app.callback(invoke_without_command=True)
+    def sim_record(
+        ctx: typer.Context,
+        scene: str = typer.Option("corridor", "--scene", help=_SCENE_HELP),
+        glare: str = typer.Option("L1", "--glare", help=_LEVEL_HELP),
+        frames: int = typer.Option(300, "--frames", help="Number of frames (30 FPS)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of scene, trajectory and glare."),
+        out: Path | None = typer.Option(None, "--out", help="Recording folder to create."),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing recording."),
+        width: int = typer.Option(848, "--width", help="Image width (intrinsics scaled from 848x480)."),
+        height: int = typer.Option(480, "--height", help="Image height."),
+        camera_height: float = typer.Option(0.3, "--camera-height", help="Camera mount height (m)."),
+        camera_pitch: float = typer.Option(
+            -10.0, "--camera-pitch", help="Camera pitch (deg, negative = down)."
+        ),
+    ) -> None:
+        """Drive the robot along a collision-free trajectory and write a TUM RGB-D recording to --out."""
+        if ctx.invoked_subcommand is not None:
+            return
+        from rich.console import Console
+
+        from glareguard.camera import D435_848x480
+        from glareguard.errors import InputError
+        from glareguard.sim.sequence import check_choice, record_sequence
+
+        check_choice(scene, glare)
+        if frames < 1:
+            raise InputError(f"--frames must be >= 1, got {frames}")
+        if seed < 0:
+            raise InputError(f"--seed must be >= 0, got {seed}")
+        if out is None:
+            raise InputError(
+                "--out DIR is required to write a recording (or use a subcommand: stats, corpus)"
+            )
+        k = D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
+        prog, task = _progress(f"{scene} {glare}", frames)
+        with prog:
+            path = record_sequence(
+                out,
+                scene,
+                glare,
+                frames,
+                seed=seed,
+                intrinsics=k,
+                overwrite=overwrite,
+                progress=lambda i: prog.update(task, completed=i + 1),
+                camera_height_m=camera_height,
+                camera_pitch_deg=camera_pitch,
+            )
+        Console().print(f"wrote {frames} frames to {path}")
+
+    @sim_app.command("stats")
+    def sim_stats(
+        scene: str = typer.Option("all", "--scene", help=_SCENE_HELP + " | all"),
+        glare: str = typer.Option("all", "--glare", help=_LEVEL_HELP + " | all"),
+        frames: int = typer.Option(60, "--frames", help="Frames per sequence."),
+        sequences: int = typer.Option(1, "--sequences", help="Sequences per scene and level."),
+        seed: int = typer.Option(0, "--seed", help="First seed."),
+        json_out: Path | None = typer.Option(None, "--json", help="Also write the table as JSON."),
+    ) -> None:
+        """Hole rate, spike rate and RMSE against Table III, per scene and pooled per level."""
+        from rich.console import Console
+        from rich.table import Table
+
+        from glareguard import metrics
+        from glareguard.errors import InputError
+        from glareguard.sim.corruption.profile import GLARE_LEVELS
+        from glareguard.sim.scenes import SCENES
+        from glareguard.sim.stats import TARGETS, CellStats, run_stats
+
+        scenes = list(SCENES) if scene == "all" else [scene]
+        levels = list(GLARE_LEVELS) if glare == "all" else [glare]
+        for s in scenes:
+            if s not in SCENES:
+                raise InputError(f"unknown scene {s!r}; choose one of {', '.join(SCENES)} or all")
+        for lv in levels:
+            if lv not in GLARE_LEVELS:
+                raise InputError(
+                    f"unknown glare level {lv!r}; choose one of {', '.join(GLARE_LEVELS)} or all"
+                )
+        if frames < 1 or sequences < 1 or seed < 0:
+            raise InputError("--frames and --sequences must be >= 1 and --seed >= 0")
+        console = Console()
+        results: list[dict[str, object]] = []
+        prog, task = _progress("rendering", frames * sequences * len(scenes) * len(levels))
+        with prog:
+            for lv in levels:
+                pooled = CellStats()
+                for s in scenes:
+                    c = run_stats(s, lv, frames, seed, sequences, progress=lambda: prog.advance(task))
+                    pooled = pooled + c
+                    results.append(_row(s, lv, c, TARGETS[lv], tol=0.5))
+                if len(scenes) > 1:
+                    results.append(_row("all", lv, pooled, TARGETS[lv], tol=0.25))
+        table = Table(title="Simulated raw D435 depth vs Table III (raw rows)")
+        for col in (
+            "level",
+            "scene",
+            "hole %",
+            "target",
+            "err",
+            "spike %",
+            "target",
+            "err",
+            "RMSE m",
+            "target",
+            "err",
+            "phantom %",
+            "after 5x5 median %",
+            "band",
+        ):
+            table.add_column(col, justify="right")
+        for r in results:
+            table.add_row(
+                str(r["level"]),
+                str(r["scene"]),
+                f"{100 * float(r['hole_rate']):.1f}",
+                f"{100 * float(r['hole_target']):.1f}",
+                f"{float(r['hole_err']):+.0%}",
+                f"{100 * float(r['spike_rate']):.1f}",
+                f"{100 * float(r['spike_target']):.1f}",
+                f"{float(r['spike_err']):+.0%}",
+                f"{float(r['rmse_m']):.3f}",
+                f"{float(r['rmse_target']):.3f}",
+                f"{float(r['rmse_err']):+.0%}",
+                f"{100 * float(r['phantom_rate']):.2f}",
+                f"{100 * float(r['phantom_median_rate']):.2f}",
+                ("ok" if r["within"] else "OUT") + f" ±{float(r['tolerance']):.0%}",
+            )
+        console.print(table)
+        for key in ("hole_rate", "spike_rate", "rmse_m"):
+            console.print(f"[bold]{key}[/]: {metrics.DEFINITIONS[key]}")
+        console.print(
+            "[bold]phantom[/]: per-frame share of floor pixels whose measured 3-D point lies in the "
+            "obstacle band [0.1, 2.0] m (raw, and after a 5x5 median of the depth image)"
+        )
+        if json_out is not None:
+            json_out.write_text(
+                json.dumps(
+                    {
+                        "frames": frames,
+                        "sequences": sequences,
+                        "seed": seed,
+                        "definitions": metrics.DEFINITIONS,
+                        "rows": results,
+                    },
+                    indent=2,
+                )
+            )
+
+    @sim_app.command("corpus")
+    def sim_corpus(
+        out: Path = typer.Option(..., "--out", help="Corpus folder."),
+        sequences: int = typer.Option(18, "--sequences", help="Number of sequences (>= 9)."),
+        frames: int = typer.Option(300, "--frames", help="Frames per sequence."),
+        seed: int = typer.Option(0, "--seed", help="Corpus seed."),
+        width: int = typer.Option(848, "--width", help="Image width."),
+        height: int = typer.Option(480, "--height", help="Image height."),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Rewrite an existing corpus."),
+    ) -> None:
+        """Sequences across all scenes and levels, split by sequence 70/15/15 (splits.json)."""
+        from rich.console import Console
+
+        from glareguard.camera import D435_848x480
+        from glareguard.errors import InputError
+        from glareguard.sim.corpus import plan_corpus, write_corpus
+
+        if frames < 1:
+            raise InputError(f"--frames must be >= 1, got {frames}")
+        entries = plan_corpus(sequences, seed)
+        k = D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
+        prog, task = _progress("corpus", len(entries) * frames)
+        with prog:
+            write_corpus(
+                out,
+                sequences,
+                frames,
+                seed=seed,
+                intrinsics=k,
+                overwrite=overwrite,
+                progress=lambda e, i: prog.advance(task),
+            )
+        n = {s: sum(e.split == s for e in entries) for s in ("train", "val", "test")}
+        Console().print(
+            f"wrote {len(entries)} sequences to {out}: train {n['train']}, val {n['val']}, test {n['test']}"
+        )
+
+    @bench_app.command("sim")
+    def bench_sim(
+        out: Path = typer.Option(..., "--out", help="Write the JSON results here."),
+        frames: int = typer.Option(30, "--frames", min=1, help="Timed frames per scene and resolution."),
+        seed: int = typer.Option(0, "--seed", min=0, help="Scene and trajectory seed."),
+    ) -> None:
+        """Frames per second of render + corruption at 848x480 and 320x240, one core."""
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
+        from rich.console import Console
+        from rich.table import Table
+
+        from glareguard.bench.sim import RESOLUTIONS, run_sim_bench
+        from glareguard.sim.scenes import SCENES
+
+        prog, task = _progress("bench sim", frames * len(SCENES) * len(RESOLUTIONS))
+        with prog:
+            res = run_sim_bench(frames=frames, seed=seed, progress=lambda: prog.advance(task))
+        table = Table(title="Simulator render + corruption, one core")
+        for col in ("resolution", "frames", "median ms", "p90 ms", "FPS"):
+            table.add_column(col, justify="right")
+        for r in res["results"]:
+            table.add_row(
+                r["resolution"],
+                str(r["frames"]),
+                f"{r['median_ms']:.1f}",
+                f"{r['p90_ms']:.1f}",
+                f"{r['fps']:.1f}",
+            )
+        Console().print(table)
+        out.write_text(json.dumps(res, indent=2))
+
+
+def _row(scene: str, level: str, c: object, target: dict[str, float], tol: float) -> dict[str, object]:
+    from glareguard.sim.stats import CellStats
+
+    assert isinstance(c, CellStats)
+    d = c.depth
+    errs = {
+        k: (v / target[k] - 1.0)
+        for k, v in (("hole_rate", d.hole_rate), ("spike_rate", d.spike_rate), ("rmse_m", d.rmse_m))
+    }
+    return {
+        "level": level,
+        "scene": scene,
+        "frames": c.frames,
+        "hole_rate": d.hole_rate,
+        "hole_target": target["hole_rate"],
+        "hole_err": errs["hole_rate"],
+        "spike_rate": d.spike_rate,
+        "spike_target": target["spike_rate"],
+        "spike_err": errs["spike_rate"],
+        "rmse_m": d.rmse_m,
+        "rmse_target": target["rmse_m"],
+        "rmse_err": errs["rmse_m"],
+        "phantom_rate": c.phantom_rate,
+        "phantom_median_rate": c.phantom_median_rate,
+        "tolerance": tol,
+        "within": all(abs(e) <= tol for e in errs.values()),
+    }

@@ -127,16 +127,26 @@ def record_cmd(
 ) -> None:
     """Record every glareguard topic of a robot to MCAP (raw messages + Foxglove-viewable topics)."""
     _need("foxglove")
-    from glareguard.interop.foxglove_view import FoxgloveView
-    from glareguard.interop.relay import BusRelay
+    from typing import Any
 
+    from glareguard.errors import RecordingError
+    from glareguard.interop.relay import RelaySettings, run_relay
+
+    if out.exists():
+        raise RecordingError(f"{out} already exists; choose a new file name")
+    bus: dict[str, Any] = {"mode": mode, "listen": []}
+    if connect is not None:
+        bus["connect"] = connect
+    settings = RelaySettings.model_validate(
+        {"robot_id": robot, "bus": bus, "ros": {"enabled": False}, "record": str(out)}
+    )
     stop = _stop_event(duration_s)
-    with _bus(connect, None, mode) as bus, FoxgloveView(serve=False, mcap_path=out) as rec:
-        relay = BusRelay(bus, robot, view=rec, record=rec)
+
+    def ready(*_: Any) -> None:
         console.print(f"recording glareguard/{robot}/** to {out} (Ctrl-C to stop)")
-        relay.run(stop)
-        relay.close()
-    console.print(f"wrote {out}: {json.dumps(relay.relayed)}")
+
+    counts = run_relay(settings, stop, on_ready=ready)
+    console.print(f"wrote {out}: {counts['recorded']} messages")
 
 
 def bridge_cmd(

@@ -101,3 +101,46 @@ def test_ros_bridge_cli_relays_costmaps(tmp_path: Path) -> None:
             out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
     assert '"costmap":' in out
+
+
+def test_record_cli_writes_a_replayable_mcap(tmp_path: Path) -> None:
+    from glareguard.interop.relay import iter_bus_messages
+
+    bus_ep = f"tcp/127.0.0.1:{_free_port()}"
+    out = tmp_path / "run.mcap"
+    occ = np.zeros((4, 5), np.int8)
+    with ZenohTransport(BusSettings(mode="peer", listen=[bus_ep], connect=[])) as bus:
+        heartbeats = bus.subscribe(keys.status("r8", "ros"), capacity=8)
+        proc = subprocess.Popen(
+            [*CLI, "record", "--out", str(out), "--robot", "r8", "--connect", bus_ep, "--mode", "peer",
+             "--duration-s", "60"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        try:
+            assert proc.stdout is not None
+            assert proc.stdout.readline().startswith("recording glareguard/r8"), proc.communicate()[1]
+            pub = bus.publisher(keys.costmap("r8"))
+            seq, recorded = 0, 0
+            deadline = time.monotonic() + 60
+            # Publish (costmaps are periodic) until the recorder's heartbeat counts one recorded.
+            while recorded < 1:
+                assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()[1]
+                seq += 1
+                cm = Costmap(
+                    header=Header(robot_id="r8", seq=seq, stamp_ns=seq), resolution_m=0.1, origin_xy_m=(0.0, 0.0),
+                    occupancy=occ, costs=np.zeros((4, 5), np.uint8), method="drm_rgf",
+                    low_reliability_ratio=0.0, degraded=False,
+                )  # fmt: skip
+                pub.put(codec.encode(cm))
+                sample = heartbeats.recv(timeout_s=0.5)
+                if sample is not None:
+                    recorded = codec.decode(sample.payload, Heartbeat).counters.get("recorded", 0)
+        finally:
+            proc.terminate()
+            stdout, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert "wrote" in stdout
+    msgs = list(iter_bus_messages(out))
+    assert msgs and all(k == "glareguard/r8/costmap" for k, _, _ in msgs if "/status/" not in k)
+    seqs = [codec.decode(p, Costmap).header.seq for k, _, p in msgs if k.endswith("/costmap")]
+    assert seqs == sorted(seqs) and seqs[-1] <= seq

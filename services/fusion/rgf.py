@@ -14,7 +14,8 @@ the same rule and is tested to give bit-identical maps):
    towards the endpoint, stopping short of the endpoint cell (``raytrace.py``); beyond the clear range
    the ray is clipped at the clear range and clears its last cell too. Rays are traced once per
    *unique* target cell of the frame, not once per pixel (identical result: a ray only clears); a
-   target outside the window still has its ray traced through the window.
+   target outside the window still has its ray traced through the window. A clearing entry carries
+   no weight: R * obs = 0 for any R, it only marks the cell as observed.
    Endpoints above the band give no evidence.
 3. Like Nav2's ObstacleLayer, marking wins over clearing within a frame: a cell with an obstacle
    endpoint this frame ignores the rays through it and the floor hits in it (otherwise the foot of every

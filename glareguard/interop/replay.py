@@ -16,7 +16,7 @@ from pathlib import Path
 from glareguard.camera import Intrinsics
 from glareguard.errors import RecordingError
 from glareguard.interop.bags import BagPlan, BagReader, intrinsics_of, iter_frames, plan_import
-from glareguard.interop.relay import iter_bus_messages
+from glareguard.interop.relay import BUS_ENCODING, iter_bus_messages
 from schemas import codec
 from schemas.messages import RgbdFrame
 from services.source.frames import SourceFrame
@@ -29,8 +29,38 @@ def is_bag(path: Path) -> bool:
 
 
 def has_bus_messages(path: Path) -> bool:
-    """True if an MCAP file holds glareguard wire messages (written by ``glareguard record``)."""
-    return any(key.endswith("/rgbd") for key, _, _ in iter_bus_messages(path))
+    """True if an MCAP file has glareguard ``RgbdFrame`` channels (written by ``glareguard record``).
+
+    Reads only the summary section when the file has one, so a large rosbag is not scanned.
+    """
+    from mcap.reader import make_reader
+
+    try:
+        with Path(path).open("rb") as fh:
+            summary = make_reader(fh).get_summary()
+    except Exception as exc:
+        raise RecordingError(f"{path} is not a readable MCAP file: {exc}") from exc
+    if summary is None:
+        return any(key.endswith("/rgbd") for key, _, _ in iter_bus_messages(path))
+    return any(
+        ch.message_encoding == BUS_ENCODING and ch.topic.endswith("/rgbd") for ch in summary.channels.values()
+    )
+
+
+def source_kind(path: Path) -> str:
+    """The source-service kind that replays ``path``: ``recording`` (TUM folder), ``bag`` or ``mcap``.
+
+    An MCAP file with glareguard wire messages (``glareguard record``) is ``mcap``; any other MCAP file
+    or a rosbag2 directory is ``bag``.
+    """
+    p = Path(path)
+    if p.is_dir() and (p / "depth.txt").is_file():
+        return "recording"
+    if is_bag(p):
+        return "mcap" if p.is_file() and has_bus_messages(p) else "bag"
+    raise RecordingError(
+        f"{p} is neither a TUM recording (depth.txt), a rosbag2 directory (metadata.yaml) nor an .mcap file"
+    )
 
 
 class BagProvider:

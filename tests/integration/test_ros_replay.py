@@ -12,7 +12,7 @@ from glareguard.camera import Intrinsics
 from glareguard.errors import RecordingError
 from glareguard.interop.foxglove_view import FoxgloveView
 from glareguard.interop.relay import BusRelay
-from glareguard.interop.replay import BagProvider, McapReplayProvider, has_bus_messages, is_bag
+from glareguard.interop.replay import BagProvider, McapReplayProvider, has_bus_messages, is_bag, source_kind
 from schemas import codec, keys
 from schemas.messages import Header, RgbdFrame
 from tests.integration import _rosbag_factory as f
@@ -21,7 +21,11 @@ from tests.integration import _rosbag_factory as f
 @pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
 def test_bag_provider_replays_with_poses_and_loops(tmp_path: Path, storage: str) -> None:
     bag = f.write_bag(tmp_path / "bag", storage=storage, frames=3)
-    assert is_bag(bag) and not is_bag(tmp_path)
+    assert is_bag(bag) and not is_bag(tmp_path) and source_kind(bag) == "bag"
+    if storage == "mcap":
+        assert source_kind(f.plain_mcap(bag, tmp_path / "plain.mcap")) == "bag"
+    with pytest.raises(RecordingError, match="neither a TUM recording"):
+        source_kind(tmp_path)
     provider = BagProvider(bag, loop=True)
     assert provider.intrinsics == Intrinsics(
         width=32, height=24, fx=20, fy=20, cx=15.5, cy=11.5, depth_scale=1000
@@ -58,7 +62,7 @@ def test_mcap_replay_of_a_recorded_run(tmp_path: Path) -> None:
         bus.publisher(keys.rgbd("other")).put(codec.encode(sent[0]))  # another robot: not recorded
         assert relay.pump() == 3
         relay.close()
-    assert has_bus_messages(path)
+    assert has_bus_messages(path) and source_kind(path) == "mcap"
     provider = McapReplayProvider(path, robot_id="r1")
     assert provider.intrinsics == k
     got = [provider.next() for _ in range(4)]

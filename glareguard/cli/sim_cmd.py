@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -90,6 +91,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         sequences: int = typer.Option(1, "--sequences", help="Sequences per scene and level."),
         seed: int = typer.Option(0, "--seed", help="First seed."),
         json_out: Path | None = typer.Option(None, "--json", help="Also write the table as JSON."),
+        width: int = typer.Option(848, "--width", help="Image width (targets are for 848x480)."),
+        height: int = typer.Option(480, "--height", help="Image height."),
     ) -> None:
         """Hole rate, spike rate and RMSE against Table III, per scene and pooled per level."""
         from rich.console import Console
@@ -113,14 +116,19 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 )
         if frames < 1 or sequences < 1 or seed < 0:
             raise InputError("--frames and --sequences must be >= 1 and --seed >= 0")
+        from glareguard.camera import D435_848x480
+
+        k = D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
         console = Console()
-        results: list[dict[str, object]] = []
+        results: list[dict[str, Any]] = []
         prog, task = _progress("rendering", frames * sequences * len(scenes) * len(levels))
         with prog:
             for lv in levels:
                 pooled = CellStats()
                 for s in scenes:
-                    c = run_stats(s, lv, frames, seed, sequences, progress=lambda: prog.advance(task))
+                    c = run_stats(
+                        s, lv, frames, seed, sequences, progress=lambda: prog.advance(task), intrinsics=k
+                    )
                     pooled = pooled + c
                     results.append(_row(s, lv, c, TARGETS[lv], tol=0.5))
                 if len(scenes) > 1:
@@ -251,7 +259,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         out.write_text(json.dumps(res, indent=2))
 
 
-def _row(scene: str, level: str, c: object, target: dict[str, float], tol: float) -> dict[str, object]:
+def _row(scene: str, level: str, c: object, target: dict[str, float], tol: float) -> dict[str, Any]:
     from glareguard.sim.stats import CellStats
 
     assert isinstance(c, CellStats)

@@ -94,14 +94,19 @@ def tum_to_matrix(
 def _encode_depth(
     depth: npt.NDArray[np.float32], scale: float, what: str, shape: tuple[int, int]
 ) -> npt.NDArray[np.uint16]:
-    d = np.asarray(depth)
+    d: npt.NDArray[np.float64] = (
+        np.asarray(depth, dtype=np.float64)
+        if np.issubdtype(np.asarray(depth).dtype, np.floating)
+        else np.asarray(depth)
+    )
     if d.shape != shape:
         raise InputError(f"{what} must have shape {shape}, got {d.shape}")
     if not np.issubdtype(d.dtype, np.floating):
         raise InputError(f"{what} must be float metres, got {d.dtype}")
     if not np.all(np.isfinite(d)) or np.any(d < 0):
         raise InputError(f"{what} contains NaN, inf or negative depth")
-    return np.clip(np.rint(d * scale), 0, 65535).astype(np.uint16)
+    scaled = np.rint(d * scale)
+    return np.minimum(np.maximum(scaled, 0.0), 65535.0).astype(np.uint16)
 
 
 def write_recording(

@@ -58,6 +58,19 @@ def plan_corpus(n_sequences: int, seed: int = 0) -> list[CorpusEntry]:
     return entries
 
 
+def _bind(
+    progress: Callable[[CorpusEntry, int], None] | None, e: CorpusEntry
+) -> Callable[[int], None] | None:
+    if progress is None:
+        return None
+    cb = progress
+
+    def call(i: int) -> None:
+        cb(e, i)
+
+    return call
+
+
 def write_corpus(
     out: Path,
     n_sequences: int,
@@ -87,7 +100,7 @@ def write_corpus(
             seed=e.seed,
             intrinsics=intrinsics,
             overwrite=True,
-            progress=(lambda i, e=e: progress(e, i)) if progress is not None else None,
+            progress=_bind(progress, e),
         )
     splits: dict[str, object] = {
         name: [e.name for e in entries if e.split == name] for name in ("train", "val", "test")

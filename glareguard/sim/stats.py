@@ -15,7 +15,7 @@ import numpy.typing as npt
 from scipy.ndimage import median_filter
 
 from glareguard import metrics
-from glareguard.camera import Intrinsics
+from glareguard.camera import D435_848x480, Intrinsics
 from glareguard.sim.sequence import simulate_sequence
 
 TARGETS: dict[str, dict[str, float]] = {
@@ -73,16 +73,13 @@ def run_stats(
     seed: int,
     sequences: int = 1,
     progress: Callable[[], None] | None = None,
+    intrinsics: Intrinsics = D435_848x480,
 ) -> CellStats:
     """Pool ``sequences`` sequences (seeds ``seed .. seed + sequences - 1``) of ``n_frames`` frames."""
     total = CellStats()
+    k = intrinsics
     for s in range(seed, seed + sequences):
-        for _, f in simulate_sequence(scene, glare, n_frames, seed=s):
-            k = None
-            from glareguard.camera import D435_848x480
-
-            k = D435_848x480 if f.depth_m.shape == D435_848x480.shape else None
-            assert k is not None
+        for _, f in simulate_sequence(scene, glare, n_frames, seed=s, intrinsics=k):
             ds = metrics.depth_corruption_stats(f.depth_m, f.depth_gt_m)
             zg = world_z(f.depth_gt_m, f.T_world_camera, k)
             floor = np.abs(np.nan_to_num(zg, nan=9.0)) < 0.02

@@ -84,7 +84,7 @@ def make_trajectory(
                 x, y = float(nx), float(ny)
             else:
                 goal = None
-    return Trajectory(timestamps_s=np.arange(n_frames) * dt, poses=poses)
+    return Trajectory(timestamps_s=np.arange(n_frames, dtype=np.float64) * dt, poses=poses)
 
 
 def _pick_goal(

@@ -225,6 +225,93 @@ def examples_cmd(
         console.print(f"wrote {path}")
 
 
+def replay_cmd(
+    config: Annotated[Path, typer.Option(help="zenoh client config (the robot's fusion user)")],
+    robot: Annotated[str, typer.Option(help="robot id")],
+    frames: Annotated[Path, typer.Option(help="costmap frames .npz from the fleet bench")],
+    rate: Annotated[float, typer.Option(help="costmaps per second")] = 10.0,
+    duration_s: Annotated[float | None, typer.Option(help="stop after this long")] = None,
+) -> None:
+    """Publish recorded costmaps as a robot's fusion service (the fleet bench's robots)."""
+    import signal
+    import threading
+
+    import zenoh
+
+    from glareguard.bus import BusSettings, open_transport
+    from glareguard.deploy.fleet import CostmapFrames, replay_costmaps
+
+    zenoh.init_log_from_env_or("error")
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    data = CostmapFrames.load(frames)
+    with open_transport(BusSettings(mode="client", config_file=config, connect=[])) as bus:
+        replay_costmaps(bus, robot, data, rate, stop, duration_s)
+
+
+def bench_fleet_cmd(
+    robots: Annotated[str, typer.Option(help="robot counts to measure, comma-separated")] = "1,2,4,8",
+    out: Annotated[Path, typer.Option(help="JSON report")] = Path("bench-fleet.json"),
+    rate: Annotated[float, typer.Option(help="costmaps per second per robot")] = 10.0,
+    measure_s: Annotated[float, typer.Option(help="measurement window per count and encoding")] = 10.0,
+    warmup_s: Annotated[float, typer.Option(help="seconds discarded before measuring")] = 3.0,
+    work: Annotated[
+        Path | None, typer.Option(help="folder for configs and logs (default: a temp dir)")
+    ] = None,
+) -> None:
+    """N robot hosts + an edge host (network namespaces, TLS): per-robot latency, bytes/s, edge CPU."""
+    import tempfile
+
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from glareguard.deploy.fleet import (
+        FRAMES_FILE,
+        FleetOptions,
+        make_costmap_frames,
+        run_fleet_size,
+        write_report,
+    )
+    from glareguard.deploy.netns import namespace_support
+    from glareguard.errors import ConfigError, ServiceError
+
+    reason = namespace_support()
+    if reason is not None:
+        raise ServiceError(f"the fleet bench needs network namespaces: {reason}")
+    try:
+        counts = [int(v) for v in robots.split(",") if v.strip()]
+    except ValueError as exc:
+        raise ConfigError(f"--robots must be comma-separated integers, got {robots!r}") from exc
+    opts = FleetOptions(robots=counts, rate_hz=rate, measure_s=measure_s, warmup_s=warmup_s)
+    folder = work or Path(tempfile.mkdtemp(prefix="glareguard-fleet-"))
+    results = []
+    with Progress(
+        SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console
+    ) as bar:
+        task = bar.add_task("making costmap frames with the fusion engine", total=None)
+        frames = make_costmap_frames(folder / FRAMES_FILE)
+        for n in counts:
+            results.append(
+                run_fleet_size(n, folder, frames, opts, lambda msg: bar.update(task, description=msg))
+            )
+    report = write_report(out, results, opts)
+    table = Table(title=f"fleet over TLS at {rate:g} costmaps/s per robot ({measure_s:g} s windows)")
+    for col in ("robots", "encoding", "e2e p50 ms", "e2e p99 ms", "maps/s/robot", "payload kB/s/robot",
+                "link kB/s/robot", "edge CPU (cores)", "seq missing"):  # fmt: skip
+        table.add_column(col, justify="right")
+    for r in report["summary"]["rows"]:
+        table.add_row(
+            str(r["robots"]), r["encoding"], f"{r['latency_p50_ms']:.1f}", f"{r['latency_p99_ms']:.1f}",
+            f"{r['costmaps_per_s_per_robot']:.1f}", f"{r['payload_kB_per_s_per_robot']:.0f}",
+            f"{r['link_kB_per_s_per_robot']:.0f}", f"{r['edge_cpu_core_share']:.2f}", str(r["seq_missing"]),
+        )  # fmt: skip
+    console.print(table)
+    ratio = report["summary"]["link_bytes_ratio_full_over_zlib"]
+    if ratio is not None:
+        console.print(f"link bytes full/zlib: {ratio:.1f}x")
+    console.print(f"wrote {out} (configs and logs in {folder})")
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     app.command("router")(router_cmd)
     app.command("certs")(certs_cmd)
@@ -232,4 +319,6 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     deploy_app.command("watch")(watch_cmd)
     deploy_app.command("examples")(examples_cmd)
     deploy_app.command("compact")(compact_cmd)
+    deploy_app.command("replay")(replay_cmd)
+    bench_app.command("fleet")(bench_fleet_cmd)
     app.add_typer(deploy_app, name="deploy")

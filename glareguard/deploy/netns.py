@@ -22,7 +22,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from typing import IO, Self
 
 from glareguard.errors import ServiceError
 
@@ -101,56 +101,28 @@ class Proc:
 
 
 @dataclass
-class HostPair:
-    """A robot and an edge namespace joined by a veth; see the module docstring."""
+class Hosts:
+    """Namespaces made here, the processes started in them and their logs; ``close()`` removes all."""
 
     tag: str
     log_dir: Path
-    robot_ns: str = ""
-    edge_ns: str = ""
-    robot_if: str = ""
-    edge_if: str = ""
     procs: list[Proc] = field(default_factory=list)
+    namespaces: list[str] = field(default_factory=list)
     _logs: list[IO[bytes]] = field(default_factory=list)
 
-    @classmethod
-    def create(cls, log_dir: Path, tag: str | None = None) -> HostPair:
-        tag = tag or f"gg{secrets.token_hex(3)}"
-        if len(tag) > 10:
-            raise ServiceError(f"namespace tag {tag!r} is too long (interface names hold 15 chars)")
-        pair = cls(tag=tag, log_dir=log_dir)
-        pair.robot_ns, pair.edge_ns = f"{tag}-r", f"{tag}-e"
-        pair.robot_if, pair.edge_if = f"{tag}r0", f"{tag}e0"
-        log_dir.mkdir(parents=True, exist_ok=True)
-        try:
-            _ip("netns", "add", pair.robot_ns)
-            _ip("netns", "add", pair.edge_ns)
-            # Make the veth inside the robot namespace, then move one end: nothing touches the host's
-            # own namespace, so a crash mid-setup cannot leave an interface behind there.
-            _ip(
-                "-n",
-                pair.robot_ns,
-                "link",
-                "add",
-                pair.robot_if,
-                "type",
-                "veth",
-                "peer",
-                "name",
-                pair.edge_if,
-            )
-            _ip("-n", pair.robot_ns, "link", "set", pair.edge_if, "netns", pair.edge_ns)
-            for ns, ifname, addr in (
-                (pair.robot_ns, pair.robot_if, ROBOT_ADDR),
-                (pair.edge_ns, pair.edge_if, EDGE_ADDR),
-            ):
-                _ip("-n", ns, "addr", "add", f"{addr}/{PREFIX_LEN}", "dev", ifname)
-                _ip("-n", ns, "link", "set", ifname, "up")
-                _ip("-n", ns, "link", "set", "lo", "up")
-        except BaseException:
-            pair.close()
-            raise
-        return pair
+    def _add_namespace(self, ns: str) -> None:
+        self.namespaces.append(ns)  # recorded first, so close() removes it even if 'add' half-failed
+        _ip("netns", "add", ns)
+        _ip("-n", ns, "link", "set", "lo", "up")
+
+    def _link(self, ns_a: str, if_a: str, addr_a: str, ns_b: str, if_b: str, addr_b: str) -> None:
+        # Make the veth inside ns_a, then move one end: nothing touches the host's own namespace, so a
+        # crash mid-setup cannot leave an interface behind there.
+        _ip("-n", ns_a, "link", "add", if_a, "type", "veth", "peer", "name", if_b)
+        _ip("-n", ns_a, "link", "set", if_b, "netns", ns_b)
+        for ns, ifname, addr in ((ns_a, if_a, addr_a), (ns_b, if_b, addr_b)):
+            _ip("-n", ns, "addr", "add", f"{addr}/{PREFIX_LEN}", "dev", ifname)
+            _ip("-n", ns, "link", "set", ifname, "up")
 
     def spawn(
         self,
@@ -161,6 +133,7 @@ class HostPair:
         cwd: Path | None = None,
     ) -> Proc:
         """Start ``argv`` inside namespace ``ns``; stdout+stderr go to ``<log_dir>/<name>.log``."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{name}.log"
         log = open(log_path, "ab")  # noqa: SIM115 - closed in close()
         self._logs.append(log)
@@ -180,33 +153,120 @@ class HostPair:
             ["ip", "netns", "exec", ns, *argv], capture_output=True, text=True, timeout=timeout_s, check=False
         )
 
-    def set_link(self, up: bool) -> None:
-        """Take the veth down (both ends: no carrier, packets go nowhere) or bring it back up."""
-        state = "up" if up else "down"
-        _ip("-n", self.robot_ns, "link", "set", self.robot_if, state)
-        _ip("-n", self.edge_ns, "link", "set", self.edge_if, state)
+    def link_bytes(self, ns: str, ifname: str) -> dict[str, int]:
+        """rx/tx byte counters of ``ifname`` in ``ns`` (what really crossed the link, TLS included)."""
+        out = {}
+        for direction in ("rx", "tx"):
+            done = self.run(ns, ["cat", f"/sys/class/net/{ifname}/statistics/{direction}_bytes"], timeout_s=5)
+            out[f"{direction}_bytes"] = int(done.stdout.strip() or 0)
+        return out
 
     def close(self) -> None:
-        """Kill every process started here, then delete both namespaces (and so the veth)."""
+        """Kill every process started here, then delete the namespaces (and so the veths)."""
         for proc in reversed(self.procs):
             with contextlib.suppress(Exception):
                 proc.stop(timeout_s=3.0)
         for log in self._logs:
             with contextlib.suppress(OSError):
                 log.close()
-        for ns in (self.edge_ns, self.robot_ns):
-            if ns:
-                _ip("netns", "del", ns, check=False)
+        for ns in reversed(self.namespaces):
+            _ip("netns", "del", ns, check=False)
         # Deleting a namespace is asynchronous for its interfaces; wait until it is gone from the list.
         deadline = time.monotonic() + 5.0
         while time.monotonic() < deadline:
-            listed = _ip("netns", "list", check=False).stdout
-            if not any(ns and ns in listed.split() for ns in (self.robot_ns, self.edge_ns)):
+            listed = _ip("netns", "list", check=False).stdout.split()
+            if not any(ns in listed for ns in self.namespaces):
                 break
             time.sleep(0.05)
 
-    def __enter__(self) -> HostPair:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _tag(tag: str | None) -> str:
+    tag = tag or f"gg{secrets.token_hex(3)}"
+    if len(tag) > 9:
+        raise ServiceError(f"namespace tag {tag!r} is too long (interface names hold 15 chars)")
+    return tag
+
+
+@dataclass
+class HostPair(Hosts):
+    """A robot and an edge namespace joined by a veth; see the module docstring."""
+
+    robot_ns: str = ""
+    edge_ns: str = ""
+    robot_if: str = ""
+    edge_if: str = ""
+
+    @classmethod
+    def create(cls, log_dir: Path, tag: str | None = None) -> HostPair:
+        tag = _tag(tag)
+        pair = cls(tag=tag, log_dir=log_dir)
+        pair.robot_ns, pair.edge_ns = f"{tag}-r", f"{tag}-e"
+        pair.robot_if, pair.edge_if = f"{tag}r0", f"{tag}e0"
+        try:
+            pair._add_namespace(pair.robot_ns)
+            pair._add_namespace(pair.edge_ns)
+            pair._link(pair.robot_ns, pair.robot_if, ROBOT_ADDR, pair.edge_ns, pair.edge_if, EDGE_ADDR)
+        except BaseException:
+            pair.close()
+            raise
+        return pair
+
+    def set_link(self, up: bool) -> None:
+        """Take the veth down (both ends: no carrier, packets go nowhere) or bring it back up."""
+        state = "up" if up else "down"
+        _ip("-n", self.robot_ns, "link", "set", self.robot_if, state)
+        _ip("-n", self.edge_ns, "link", "set", self.edge_if, state)
+
+
+@dataclass(frozen=True)
+class RobotLink:
+    """Robot ``index``'s namespace and its veth to the edge (10.77.<index>.1 <-> 10.77.<index>.2)."""
+
+    index: int
+    ns: str
+    robot_if: str
+    edge_if: str
+    robot_addr: str
+    edge_addr: str
+
+
+@dataclass
+class Fleet(Hosts):
+    """One edge namespace and ``n`` robot namespaces, each robot on its own veth (own /24) to the edge."""
+
+    edge_ns: str = ""
+    robots: list[RobotLink] = field(default_factory=list)
+
+    @classmethod
+    def create(cls, n: int, log_dir: Path, tag: str | None = None) -> Fleet:
+        if not 1 <= n <= 200:
+            raise ServiceError(f"a fleet has 1..200 robots, got {n}")
+        tag = _tag(tag)
+        fleet = cls(tag=tag, log_dir=log_dir)
+        fleet.edge_ns = f"{tag}-e"
+        try:
+            fleet._add_namespace(fleet.edge_ns)
+            for i in range(1, n + 1):
+                link = RobotLink(
+                    index=i,
+                    ns=f"{tag}-r{i}",
+                    robot_if=f"{tag}r{i}",
+                    edge_if=f"{tag}e{i}",
+                    robot_addr=f"10.77.{i}.1",
+                    edge_addr=f"10.77.{i}.2",
+                )
+                fleet._add_namespace(link.ns)
+                fleet._link(
+                    link.ns, link.robot_if, link.robot_addr, fleet.edge_ns, link.edge_if, link.edge_addr
+                )
+                fleet.robots.append(link)
+        except BaseException:
+            fleet.close()
+            raise
+        return fleet

@@ -90,9 +90,12 @@ class BagReader:
 
     def _any_reader(self) -> Any:
         from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
 
         try:
-            return AnyReader([self.path])
+            # Bags from Humble's rosbag2 store no message definitions; Image, CameraInfo and TFMessage
+            # are the same from Humble to Rolling, so the Jazzy store decodes them.
+            return AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         except Exception as exc:
             raise RecordingError(f"cannot open rosbag2 bag {self.path}: {exc}") from exc
 

@@ -52,6 +52,16 @@ def test_import_rosbag2(tmp_path: Path, storage: str, encoding: str) -> None:
     assert (cam["image_width"], cam["image_height"], cam["depth_scale"]) == (32, 24, 1000.0)
 
 
+def test_bag_without_message_definitions(tmp_path: Path) -> None:
+    """Humble's sqlite3 bags carry no message definitions: the standard types still decode."""
+    import sqlite3
+
+    bag = f.write_bag(tmp_path / "bag", frames=2)
+    with sqlite3.connect(bag / "bag.db3") as db:
+        db.execute("DELETE FROM message_definitions")
+    assert import_bag(bag, tmp_path / "out").frames == 2
+
+
 def test_plain_mcap_file(tmp_path: Path) -> None:
     bag = f.write_bag(tmp_path / "bag", storage="mcap")
     plain = f.plain_mcap(bag, tmp_path / "plain.mcap")

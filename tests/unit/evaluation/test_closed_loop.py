@@ -1,0 +1,31 @@
+"""One tiny closed-loop trial per kind of method through the real simulator and engine."""
+
+import math
+
+import pytest
+
+from glareguard.evaluation.jobs import TrialSpec, run_spec
+
+
+@pytest.mark.parametrize("method", ["baseline_tsdf", "validity_gating"])
+def test_tiny_trial_record(method):
+    spec = TrialSpec(
+        "L0",
+        method,
+        "window",
+        0,
+        width=106,
+        height=60,
+        min_distance_m=2.0,
+        max_distance_m=2.5,
+        keep_maps=True,
+    )
+    r = run_spec(spec)
+    assert r["key"] == spec.key
+    assert r["outcome"] in ("success", "collision", "timeout")
+    assert r["frames"] >= 1 and r["distance_m"] >= 0.0
+    for k in ("FOR", "FSR"):
+        assert 0.0 <= r[k] <= 1.0
+    assert r["n_free_cells"] > 0
+    assert not math.isnan(r["raw_evidence"]["hole_rate"])
+    assert len(r["map_state"]) == len(r["map_reference"])

@@ -171,3 +171,18 @@ def test_bag_replays_through_fusion_to_a_ros_costmap(tmp_path: Path) -> None:
     assert cell(f.WALL_X_M + 0.01, 0.0) == 100  # lethal wall cell
     assert cell(1.2, 0.0) == 0  # floor between camera and wall, beyond the 0.55 m inflation: free
     assert cell(-3.0, 0.0) == -1  # behind the camera: never seen
+
+
+def test_ambiguous_topics_ask_for_a_name(tmp_path: Path) -> None:
+    from rosbags.rosbag2 import Writer
+
+    bag = tmp_path / "two_depths"
+    with Writer(bag, version=9) as w:
+        for topic in (
+            "/cam/depth/image_rect_raw",
+            "/cam/aligned_depth_to_color/image_raw",
+            "/cam/color/image_raw",
+        ):
+            w.add_connection(topic, "sensor_msgs/msg/Image", typestore=f.TS)
+    with pytest.raises(RecordingError, match="cannot tell which topic is the depth stream.*--depth-topic"):
+        import_bag(bag, tmp_path / "out")

@@ -153,3 +153,28 @@ def test_graph_shows_node_and_publishers_until_closed(endpoint: str) -> None:
     finally:
         bridge.close()
         session.close()  # type: ignore[no-untyped-call]
+
+
+def test_humble_publisher_reaches_a_humble_subscriber(endpoint: str) -> None:
+    settings = RosSettings(enabled=True, connect=[], listen=[endpoint], distro="humble", namespace="/robot1")
+    with RosBridge(settings) as bridge:
+        assert (
+            bridge.costmap_key
+            == "0/robot1/glareguard/costmap/nav_msgs::msg::dds_::OccupancyGrid_/TypeHashNotSupported"
+        )
+        sent = bridge.publish_costmap(_costs(254), 0.05, (0.0, 0.0), 7)
+        session = open_session(zenoh_config("peer", connect=[endpoint]))
+        try:
+            humble = RmwTopicChecker(
+                session,
+                0,
+                "/robot1/glareguard/costmap",
+                OCCUPANCY_GRID,
+                m.decode_occupancy_grid,
+                distro="humble",
+            )
+            got = humble.wait_for(1, TIMEOUT_S)
+            assert len(got) == 1 and got[0].message == sent
+            humble.close()
+        finally:
+            session.close()  # type: ignore[no-untyped-call]

@@ -119,7 +119,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         from glareguard.camera import D435_848x480
 
         k = D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
-        console = Console()
+        console = Console(width=max(Console().width, 130))
         results: list[dict[str, Any]] = []
         prog, task = _progress("rendering", frames * sequences * len(scenes) * len(levels))
         with prog:
@@ -133,40 +133,18 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                     results.append(_row(s, lv, c, TARGETS[lv], tol=0.5))
                 if len(scenes) > 1:
                     results.append(_row("all", lv, pooled, TARGETS[lv], tol=0.25))
-        table = Table(title="Simulated raw D435 depth vs Table III (raw rows)")
-        for col in (
-            "level",
-            "scene",
-            "hole %",
-            "target",
-            "err",
-            "spike %",
-            "target",
-            "err",
-            "RMSE m",
-            "target",
-            "err",
-            "phantom %",
-            "after 5x5 median %",
-            "band",
-        ):
+        table = Table(title="Simulated raw D435 depth vs Table III raw rows: value / target (relative error)")
+        for col in ("level", "scene", "hole %", "spike %", "RMSE m", "phantom % raw / 5x5 median", "band"):
             table.add_column(col, justify="right")
         for r in results:
             table.add_row(
                 str(r["level"]),
                 str(r["scene"]),
-                f"{100 * float(r['hole_rate']):.1f}",
-                f"{100 * float(r['hole_target']):.1f}",
-                f"{float(r['hole_err']):+.0%}",
-                f"{100 * float(r['spike_rate']):.1f}",
-                f"{100 * float(r['spike_target']):.1f}",
-                f"{float(r['spike_err']):+.0%}",
-                f"{float(r['rmse_m']):.3f}",
-                f"{float(r['rmse_target']):.3f}",
-                f"{float(r['rmse_err']):+.0%}",
-                f"{100 * float(r['phantom_rate']):.2f}",
-                f"{100 * float(r['phantom_median_rate']):.2f}",
-                ("ok" if r["within"] else "OUT") + f" ±{float(r['tolerance']):.0%}",
+                f"{100 * r['hole_rate']:.1f} / {100 * r['hole_target']:.1f} ({r['hole_err']:+.0%})",
+                f"{100 * r['spike_rate']:.1f} / {100 * r['spike_target']:.1f} ({r['spike_err']:+.0%})",
+                f"{r['rmse_m']:.3f} / {r['rmse_target']:.3f} ({r['rmse_err']:+.0%})",
+                f"{100 * r['phantom_rate']:.2f} / {100 * r['phantom_median_rate']:.2f}",
+                ("ok" if r["within"] else "OUT") + f" ±{r['tolerance']:.0%}",
             )
         console.print(table)
         for key in ("hole_rate", "spike_rate", "rmse_m"):

@@ -1,0 +1,113 @@
+import numpy as np
+import pytest
+
+from glareguard.sim import materials as M
+from glareguard.sim.raycast import RayHits, cast
+from glareguard.sim.scene import Scene
+from glareguard.sim.simulator import camera_pose
+
+W, H, F = 41, 31, 20.0
+CX, CY = 20.0, 15.0
+
+
+def _room(glass: bool, cylinder: bool) -> Scene:
+    t = 0.2
+    boxes = np.array(
+        [
+            [-t, -t, 0, 4 + t, 0, 3],
+            [-t, 4, 0, 4 + t, 4 + t, 3],
+            [-t, 0, 0, 0, 4, 3],
+            [4, 0, 0, 4 + t, 4, 3],
+        ],
+        np.float64,
+    )
+    return Scene(
+        category="corridor",
+        seed=0,
+        bounds_xy_m=(0.0, 0.0, 4.0, 4.0),
+        ceiling_z_m=3.0,
+        floor_material=M.FLOOR_EPOXY,
+        boxes=boxes,
+        box_material=np.full(4, M.WALL, np.int32),
+        cylinders=np.array([[3.0, 2.0, 0.2, 0.0, 1.0]]) if cylinder else np.zeros((0, 5)),
+        cylinder_material=np.array([M.PILLAR], np.int32) if cylinder else np.zeros(0, np.int32),
+        glass=np.array([[2.5, 0.0, 0.0, 2.512, 4.0, 3.0]]) if glass else np.zeros((0, 6)),
+        lights=np.zeros((0, 3)),
+        windows=np.zeros((0, 6)),
+        sun_dir=np.array([0.0, 0.0, 1.0]),
+    )
+
+
+def _cast(sc: Scene, pitch_deg: float = 0.0) -> RayHits:
+    t = camera_pose(1.0, 2.0, 0.0, 0.3, pitch_deg)
+    hits = RayHits.empty(H, W)
+    room = np.array([0, 0, 0, 4, 4, 3], np.float64)
+    cast(
+        np.ascontiguousarray(t[:3, 3]),
+        np.ascontiguousarray(t[:3, :3]),
+        F,
+        F,
+        CX,
+        CY,
+        W,
+        H,
+        sc.boxes,
+        sc.box_material,
+        sc.cylinders,
+        sc.cylinder_material,
+        sc.glass,
+        sc.floor_material,
+        sc.ceiling_z_m,
+        room,
+        np.ascontiguousarray(M.MATERIALS[:, M.GLOSSY]),
+        20.0,
+        hits.depth_gt,
+        hits.depth_opaque,
+        hits.depth_mirror,
+        hits.material,
+        hits.opaque_material,
+        hits.point,
+        hits.normal,
+        hits.glass_normal,
+        hits.ray,
+    )
+    return hits
+
+
+def test_wall_and_floor_depth_exact() -> None:
+    hits = _cast(_room(False, False))
+    # Straight ahead: the wall at x = 4, 3 m away.
+    assert hits.depth_gt[15, 20] == pytest.approx(3.0, abs=1e-5)
+    assert hits.material[15, 20] == M.WALL
+    assert hits.normal[15, 20].tolist() == pytest.approx([-1.0, 0.0, 0.0])
+    # A pixel 10 rows below the centre sees the floor at z-depth h * f / (v - cy) = 0.3 * 20 / 10.
+    assert hits.depth_gt[25, 20] == pytest.approx(0.6, abs=1e-5)
+    assert hits.material[25, 20] == M.FLOOR_EPOXY
+    assert hits.point[25, 20, 2] == pytest.approx(0.0, abs=1e-6)
+    # The floor is glossy: its mirror image lies beyond the floor point (reflected path to the ceiling).
+    assert hits.depth_mirror[25, 20] > hits.depth_gt[25, 20]
+
+
+def test_glass_in_front_of_wall() -> None:
+    hits = _cast(_room(True, False))
+    assert hits.material[15, 20] == M.GLASS
+    assert hits.depth_gt[15, 20] == pytest.approx(1.5, abs=1e-5)
+    assert hits.depth_opaque[15, 20] == pytest.approx(3.0, abs=1e-5)
+    assert hits.opaque_material[15, 20] == M.WALL
+    assert abs(hits.glass_normal[15, 20, 0]) == pytest.approx(1.0)
+    # Mirror in the pane: 1.5 m to the pane (x = 2.5), then 2.5 m back to the x = 0 wall.
+    assert hits.depth_mirror[15, 20] == pytest.approx(4.0, abs=1e-4)
+
+
+def test_cylinder_hit() -> None:
+    hits = _cast(_room(False, True))
+    assert hits.depth_gt[15, 20] == pytest.approx(1.8, abs=1e-5)  # 3.0 - 0.2 - camera at x = 1
+    assert hits.opaque_material[15, 20] == M.PILLAR
+    assert hits.normal[15, 20].tolist() == pytest.approx([-1.0, 0.0, 0.0], abs=1e-6)
+
+
+def test_pitch_down_sees_more_floor() -> None:
+    flat = _cast(_room(False, False), 0.0)
+    down = _cast(_room(False, False), -20.0)
+    floor = lambda h: (h.material == M.FLOOR_EPOXY).mean()  # noqa: E731
+    assert floor(down) > floor(flat)

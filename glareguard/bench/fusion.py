@@ -15,7 +15,9 @@ along a collision-free trajectory), one after another in one process:
 The reliability fed to RGF is an oracle stand-in for DRM-Net output: R = exp(-|D - D*| / sigma(D*)) from
 the simulator's clean depth, sigma = 0.01 + 0.005 D*^2 m, 0 for holes; its values only steer which pixels
 pass the gate, not the work per pixel. Peers that are not installed are reported as skipped, never
-estimated. Run with OPENBLAS_NUM_THREADS=1 and OMP_NUM_THREADS=1 (the command sets both for its
+estimated. rgf, rgf_numpy and both Open3D runs are interleaved frame by frame, so other load on the
+machine hits them alike (and each one runs with caches its neighbours have disturbed, as in a service
+that shares the CPU with inference). Run with OPENBLAS_NUM_THREADS=1 and OMP_NUM_THREADS=1 (the command sets both for its
 children and the peer imports); every kernel here is single-threaded.
 """
 
@@ -115,48 +117,6 @@ def time_engine(
     return times, eng
 
 
-def time_open3d(
-    frames: Sequence[BenchFrame],
-    intrinsics: Intrinsics,
-    depth_trunc_m: float = 5.0,
-    progress: Progress | None = None,
-) -> tuple[list[float], str]:
-    """Per-frame seconds of Open3D ScalableTSDFVolume.integrate; raises ImportError when missing."""
-    import open3d as o3d
-
-    k = intrinsics
-    cam = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
-    vol = o3d.pipelines.integration.ScalableTSDFVolume(
-        voxel_length=0.05, sdf_trunc=0.15, color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8
-    )
-    rgbds = [
-        o3d.geometry.RGBDImage.create_from_color_and_depth(
-            o3d.geometry.Image(np.ascontiguousarray(f.rgb)),
-            o3d.geometry.Image(np.ascontiguousarray(f.depth_m)),
-            depth_scale=1.0,
-            depth_trunc=depth_trunc_m,
-            convert_rgb_to_intensity=False,
-        )
-        for f in frames
-    ]
-    extr = [np.linalg.inv(f.T_world_camera) for f in frames]
-    vol.integrate(rgbds[0], cam, extr[0])  # warm-up (allocation), then a fresh volume is timed
-    vol = o3d.pipelines.integration.ScalableTSDFVolume(
-        voxel_length=0.05, sdf_trunc=0.15, color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8
-    )
-    times: list[float] = []
-    for i, (rgbd, e) in enumerate(zip(rgbds, extr, strict=True)):
-        t0 = time.perf_counter()
-        vol.integrate(rgbd, cam, e)
-        times.append(time.perf_counter() - t0)
-        if progress:
-            progress("open3d", i + 1, len(frames))
-    n_points = len(vol.extract_point_cloud().points)
-    if n_points == 0:
-        raise RuntimeError("Open3D integrate produced an empty volume (0.20.x does; use 0.19.0)")
-    return times, str(o3d.__version__)
-
-
 def world_points(f: BenchFrame, intrinsics: Intrinsics, stride: int, max_range_m: float) -> F64:
     """float64 (N, 3) world points of the valid pixels on a ``stride`` x ``stride`` pixel lattice."""
     k = intrinsics
@@ -194,38 +154,115 @@ def time_octomap(
     return times, float(np.mean([len(c) for c in clouds])), version
 
 
+class _EngineStep:
+    """Times one ``CostmapEngine.update`` per call (a warm-up engine runs first, untimed)."""
+
+    def __init__(self, frames: Sequence[BenchFrame], intrinsics: Intrinsics, backend: str) -> None:
+        cfg = FusionSettings()
+        warm = CostmapEngine(cfg, intrinsics, backend=backend)  # type: ignore[arg-type]
+        warm.update(frames[0].depth_m, frames[0].T_world_camera, frames[0].reliability)
+        self.engine = CostmapEngine(cfg, intrinsics, backend=backend)  # type: ignore[arg-type]
+        self.frames = frames
+
+    def __call__(self, i: int) -> float:
+        f = self.frames[i]
+        t0 = time.perf_counter()
+        self.engine.update(f.depth_m, f.T_world_camera, f.reliability)
+        return time.perf_counter() - t0
+
+
+class _Open3DStep:
+    """Times one ``ScalableTSDFVolume.integrate`` per call; raises ImportError without open3d."""
+
+    def __init__(self, frames: Sequence[BenchFrame], intrinsics: Intrinsics, depth_trunc_m: float) -> None:
+        import open3d as o3d
+
+        self.o3d = o3d
+        k = intrinsics
+        self.cam = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+        self.rgbds = [
+            o3d.geometry.RGBDImage.create_from_color_and_depth(
+                o3d.geometry.Image(np.ascontiguousarray(f.rgb)),
+                o3d.geometry.Image(np.ascontiguousarray(f.depth_m)),
+                depth_scale=1.0,
+                depth_trunc=depth_trunc_m,
+                convert_rgb_to_intensity=False,
+            )
+            for f in frames
+        ]
+        self.extr = [np.linalg.inv(f.T_world_camera) for f in frames]
+        self._new_volume().integrate(self.rgbds[0], self.cam, self.extr[0])  # warm-up
+        self.volume = self._new_volume()
+        self.version = str(o3d.__version__)
+
+    def _new_volume(self) -> Any:
+        integ = self.o3d.pipelines.integration
+        return integ.ScalableTSDFVolume(
+            voxel_length=0.05, sdf_trunc=0.15, color_type=integ.TSDFVolumeColorType.RGB8
+        )
+
+    def __call__(self, i: int) -> float:
+        t0 = time.perf_counter()
+        self.volume.integrate(self.rgbds[i], self.cam, self.extr[i])
+        return time.perf_counter() - t0
+
+    def check_not_empty(self) -> None:
+        if len(self.volume.extract_point_cloud().points) == 0:
+            raise RuntimeError("Open3D integrate produced an empty volume (0.20.x does; use 0.19.0)")
+
+
 def run_fusion_bench(
     n_frames: int = 100, octomap_frames: int = 10, seed: int = 0, progress: Progress | None = None
 ) -> dict[str, Any]:
-    """Run every method on the same frames; returns the JSON-ready result dict."""
+    """Run every method on the same frames; returns the JSON-ready result dict.
+
+    The fast methods run interleaved, frame by frame (rgf, rgf_numpy, open3d 10 m, open3d 5 m on frame
+    i, then frame i + 1), so load from other processes affects them alike and the ratios stay fair.
+    """
     intr = D435_848x480
     frames = make_frames(n_frames, seed=seed, progress=progress)
     results: dict[str, Any] = {}
-    rgf_t, eng_a = time_engine(frames, intr, "numba", progress=progress)
-    results["rgf"] = summarize(rgf_t)
-    np_t, eng_b = time_engine(frames, intr, "numpy", progress=progress)
-    results["rgf_numpy"] = summarize(np_t)
+    steps: dict[str, Callable[[int], float]] = {}
+    rgf = _EngineStep(frames, intr, "numba")
+    ref = _EngineStep(frames, intr, "numpy")
+    steps["rgf"], steps["rgf_numpy"] = rgf, ref
+    # Headline: depth truncated at the sensor range (10 m, Table II), the depth RGF consumes; the 5 m
+    # variant (the mark range) is reported beside it so the comparison does not hinge on that choice.
+    o3d_steps: dict[str, _Open3DStep] = {}
+    for name, trunc in (("open3d_tsdf", FusionSettings().sensor.range_max_m), ("open3d_tsdf_5m", 5.0)):
+        try:
+            o3d_steps[name] = _Open3DStep(frames, intr, trunc)
+            steps[name] = o3d_steps[name]
+        except ImportError as exc:
+            results[name] = {"skipped": f"open3d not installed ({exc})"}
+    times: dict[str, list[float]] = {name: [] for name in steps}
+    for i in range(n_frames):
+        for name, step in steps.items():
+            times[name].append(step(i))
+        if progress:
+            progress("rgf | rgf_numpy | open3d (interleaved)", i + 1, n_frames)
+    results["rgf"] = summarize(times["rgf"])
+    results["rgf_numpy"] = summarize(times["rgf_numpy"])
+    for name, o3d_step in o3d_steps.items():
+        try:
+            o3d_step.check_not_empty()
+            trunc = 10.0 if name == "open3d_tsdf" else 5.0
+            results[name] = {**summarize(times[name]), "version": o3d_step.version, "depth_trunc_m": trunc}
+        except RuntimeError as exc:
+            results[name] = {"skipped": str(exc)}
+    eng_a, eng_b = rgf.engine, ref.engine
     identical = bool(
         np.array_equal(eng_a._p, eng_b._p)
         and np.array_equal(eng_a._state, eng_b._state)
         and np.array_equal(eng_a._costs, eng_b._costs)
     )
-    # Headline: depth truncated at the sensor range (10 m, Table II), the depth RGF consumes; the 5 m
-    # variant (the mark range) is reported beside it so the comparison does not hinge on that choice.
-    for name, trunc in (("open3d_tsdf", FusionSettings().sensor.range_max_m), ("open3d_tsdf_5m", 5.0)):
-        try:
-            o3d_t, o3d_version = time_open3d(frames, intr, depth_trunc_m=trunc, progress=progress)
-            results[name] = {**summarize(o3d_t), "version": o3d_version, "depth_trunc_m": trunc}
-        except ImportError as exc:
-            results[name] = {"skipped": f"open3d not installed ({exc})"}
-        except RuntimeError as exc:
-            results[name] = {"skipped": str(exc)}
     try:
         n_oct = max(1, min(octomap_frames, len(frames)))
         oc_t, pts, oc_version = time_octomap(frames[:n_oct], intr, progress=progress)
         results["octomap"] = {**summarize(oc_t), "points_per_frame": pts, "version": oc_version}
     except ImportError as exc:
         results["octomap"] = {"skipped": f"pyoctomap not installed ({exc})"}
+    results = {k: results[k] for k in ("rgf", "rgf_numpy", "open3d_tsdf", "open3d_tsdf_5m", "octomap")}
     out: dict[str, Any] = {"frames": n_frames, "results": results}
     o3d_res = results["open3d_tsdf"]
     rgf_med = results["rgf"]["median_ms"]

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -122,3 +124,45 @@ def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path) -> No
     # everything stopped cleanly
     assert all(c.proc.returncode is not None for c in sup.children.values())
     assert [n for n, code in sup.exits if n != "reliability"] == []
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+def test_glareguard_up_ends_cleanly_on_ctrl_c(tmp_path: Path) -> None:
+    model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
+    if not model.is_file():
+        pytest.skip(f"the shipped model {model} is not there yet")
+    router_port, port = free_port(), free_port()
+    cmd = [
+        sys.executable,
+        "-m",
+        "glareguard",
+        "up",
+        "--router",
+        f"tcp/127.0.0.1:{router_port}",
+        "--monitor-port",
+        str(port),
+        "--log-dir",
+        str(tmp_path),
+        "--set",
+        "source:sim.prerender_frames=8",
+        "--set",
+        f"reliability:model_path={model}",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        wait_for(lambda: _health(f"http://127.0.0.1:{port}")[0] == 200, 120.0, "glareguard up healthy")
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        out, _ = proc.communicate(timeout=15)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out.decode(errors="replace")[-2000:]
+    assert took < 8.0
+    assert b"stopped after" in out
+    assert _health(f"http://127.0.0.1:{port}")[0] == 0  # the monitor is gone too
+    for name in ("source", "reliability", "fusion", "monitor"):
+        assert (tmp_path / f"{name}.log").is_file()

@@ -27,6 +27,12 @@ def eval_cmd(
     workers: Annotated[
         int | None, typer.Option("--workers", help="Worker processes (default: the profile's).")
     ] = None,
+    deadline: Annotated[
+        str | None,
+        typer.Option(
+            "--deadline", help="UTC HH:MM after which no new trial starts; the report shows the N reached."
+        ),
+    ] = None,
 ) -> None:
     """Re-run the paper's Tables III-X in closed loop on the simulator, or score recordings (--dataset)."""
     from glareguard.evaluation.profiles import get_profile
@@ -59,7 +65,7 @@ def eval_cmd(
     from glareguard.evaluation.evaluate import run_evaluation
 
     prof = get_profile(profile, workers=workers)
-    results = run_evaluation(prof, out, model, command)
+    results = run_evaluation(prof, out, model, command, _deadline(deadline))
     table = Table(title=f"Table V (profile {prof.name})")
     for col in (
         "level",
@@ -95,6 +101,25 @@ def eval_cmd(
             f"[bold red]{len(failed)} honesty check(s) FAILED: the simulator must change, not the metric.[/]"
         )
         raise typer.Exit(3)
+
+
+def _deadline(hhmm: str | None) -> float | None:
+    """Unix time of the next UTC HH:MM (today, or tomorrow when already past)."""
+    if hhmm is None:
+        return None
+    import datetime as dt
+
+    from glareguard.errors import ConfigError
+
+    try:
+        h, m = (int(v) for v in hhmm.split(":"))
+        now = dt.datetime.now(dt.UTC)
+        at = now.replace(hour=h, minute=m, second=0, microsecond=0)
+    except ValueError as exc:
+        raise ConfigError(f"--deadline must be HH:MM (UTC), got {hhmm!r}") from exc
+    if at <= now:
+        at += dt.timedelta(days=1)
+    return at.timestamp()
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:

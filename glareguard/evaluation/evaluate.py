@@ -61,8 +61,17 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-def run_evaluation(profile: EvalProfile, out_dir: Path, model: Path | None, command: str) -> dict[str, Any]:
-    """Run ``profile`` and write report.md, results.json and the figures into ``out_dir``."""
+def run_evaluation(
+    profile: EvalProfile,
+    out_dir: Path,
+    model: Path | None,
+    command: str,
+    deadline_unix_s: float | None = None,
+) -> dict[str, Any]:
+    """Run ``profile`` and write report.md, results.json and the figures into ``out_dir``.
+
+    ``deadline_unix_s``: start no trial after it (see ``runner.run_specs``); the report says so.
+    """
     from services.reliability.estimator import ReliabilityEstimator
 
     t0 = time.perf_counter()
@@ -88,13 +97,19 @@ def run_evaluation(profile: EvalProfile, out_dir: Path, model: Path | None, comm
             fh.write(json.dumps(_clean(rec)) + "\n")
             fh.flush()
 
-        records = run_specs(specs, profile.workers, done, save, f"eval {profile.name}")
+        records = run_specs(specs, profile.workers, done, save, f"eval {profile.name}", deadline_unix_s)
     tables = build_tables(plan, records, est.tau_r)
     runtime = measure_runtime(str(model_path), profile.runtime_frames)
     results: dict[str, Any] = {
         "profile": profile.name,
         "model": {"path": str(model_path), "model_id": est.model_id, "tau_r": est.tau_r},
-        "config": {**profile.model_dump(), "trials_run": len(specs)},
+        "config": {
+            **profile.model_dump(),
+            "trials_planned": len(specs),
+            "trials_run": sum(s.key in records and "error" not in records[s.key] for s in specs),
+            "deadline_unix_s": deadline_unix_s,
+        },
+        "failed_trials": [{"key": k, "error": v["error"]} for k, v in records.items() if "error" in v],
         **tables,
         "table_x": runtime,
         "honesty": honesty_checks(tables["table_v"]),

@@ -66,6 +66,9 @@ class EvalPlan:
     degraded: dict[tuple[str, bool], list[TrialSpec]]
 
     def all_specs(self) -> list[TrialSpec]:
+        """Deduplicated specs, interleaved by trial index across settings (trial 0 of every setting, then
+        trial 1, ...) with Table V first, so a run cut short by a deadline leaves every setting with
+        about the same number of trials."""
         seen: dict[str, TrialSpec] = {}
         groups: list[dict[object, list[TrialSpec]]] = [
             self.table_v,  # type: ignore[list-item]

@@ -57,7 +57,14 @@ def fig4(base: dict[str, Any], drm: dict[str, Any], path: Path) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
-    fig, axes = plt.subplots(1, 2, figsize=(14, 6), constrained_layout=True)
+    # Crop to the trajectories plus 1.5 m, and stack the panels when the crop is wide (corridors).
+    pts = np.concatenate([np.asarray(r[k]) for r in (base, drm) for k in ("trajectory", "ideal_trajectory")])
+    x0, y0 = pts.min(axis=0) - 1.5
+    x1, y1 = pts.max(axis=0) + 1.5
+    wide = (x1 - x0) > 1.6 * (y1 - y0)
+    fig, axes = plt.subplots(
+        2 if wide else 1, 1 if wide else 2, figsize=(12, 7) if wide else (14, 6), constrained_layout=True
+    )
     cmap = ListedColormap(["#d9d9d9", "#ffffff", "#d62728"])  # unknown, free, occupied
     for ax, rec, title in ((axes[0], base, "Baseline TSDF"), (axes[1], drm, "DRM+RGF")):
         state = np.asarray(rec["map_state"], np.int8)
@@ -87,6 +94,8 @@ def fig4(base: dict[str, Any], drm: dict[str, Any], path: Path) -> None:
             f"FOR {rec['FOR']:.3f}",
             fontsize=9,
         )
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")

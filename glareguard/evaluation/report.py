@@ -89,12 +89,20 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         "",
         f"Model: `{r['model']['path']}` (model_id `{r['model']['model_id']}`, tau_R {r['model']['tau_r']}); "
         f"sensor {r['config']['width']}x{r['config']['height']}; {r['config']['workers']} worker(s); "
-        f"wall time {r['wall_s'] / 60:.1f} min; {r['config']['trials_run']} trials run.",
+        f"wall time {r['wall_s'] / 60:.1f} min; {r['config']['trials_run']} of {r['config'].get('trials_planned', r['config']['trials_run'])} planned trials run"
+        + (
+            " (a deadline stopped the rest: see each table's N column)."
+            if r["config"]["trials_run"] < r["config"].get("trials_planned", 0)
+            else "."
+        ),
         "",
         "Every cell reads **ours (paper)**. Ours are measured in closed loop on the simulator "
         "(`glareguard.sim`), the paper's on a real D435 robot; the paper does not report obstacle recall or collisions.",
         "",
     ]
+    if r.get("failed_trials"):
+        out += [f"**{len(r['failed_trials'])} trial(s) raised an error and are left out of the tables:**", ""]
+        out += [f"- `{f['key']}`: {f['error']}" for f in r["failed_trials"]] + [""]
     # Honesty checks first: they decide whether the rest means anything.
     out += [
         "## Honesty checks (simulator sanity; a failure means the simulator must change, never the metric)",

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
 from rich.progress import (
@@ -30,7 +32,12 @@ def _init_worker() -> None:
 
 
 def _run(spec: TrialSpec) -> dict[str, Any]:
-    return run_spec(spec)
+    # A failing trial must not kill an hour-long run: it comes back as an error record, which the
+    # tables leave out and the report counts.
+    try:
+        return run_spec(spec)
+    except Exception as exc:
+        return {"key": spec.key, "error": f"{type(exc).__name__}: {exc}"}
 
 
 def run_specs(
@@ -39,12 +46,19 @@ def run_specs(
     done: dict[str, dict[str, Any]] | None = None,
     on_record: Callable[[dict[str, Any]], None] | None = None,
     description: str = "trials",
+    deadline_unix_s: float | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Run every spec not in ``done``; returns all records (old and new) by key."""
-    records: dict[str, dict[str, Any]] = dict(done or {})
+    """Run every spec not in ``done`` in the given order; returns all records (old and new) by key.
+
+    With ``deadline_unix_s`` no trial starts after that time (running ones finish), so a table may end
+    up with fewer trials than planned; its N column says how many ran.
+    """
+    records: dict[str, dict[str, Any]] = {k: v for k, v in (done or {}).items() if "error" not in v}
     todo = [s for s in specs if s.key not in records]
-    # Longest first: degraded / L2 trials are the slowest; keeps both workers busy to the end.
-    todo.sort(key=lambda s: (s.glare != "L2", s.key))
+
+    def allowed() -> bool:
+        return deadline_unix_s is None or time.time() < deadline_unix_s
+
     columns = (
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -54,19 +68,34 @@ def run_specs(
     )
     with Progress(*columns) as progress:
         task = progress.add_task(description, total=len(todo))
+
+        def take(rec: dict[str, Any]) -> None:
+            records[rec["key"]] = rec
+            if "error" in rec:
+                progress.console.print(f"[bold red]trial failed[/] {rec['key']}: {rec['error']}")
+            if on_record is not None:
+                on_record(rec)
+            progress.advance(task)
+
         if workers <= 1:
             for spec in todo:
-                rec = _run(spec)
-                records[rec["key"]] = rec
-                if on_record is not None:
-                    on_record(rec)
-                progress.advance(task)
+                if not allowed():
+                    break
+                take(_run(spec))
         else:
             ctx = mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=_init_worker, maxtasksperchild=200) as pool:
-                for rec in pool.imap_unordered(_run, todo, chunksize=1):
-                    records[rec["key"]] = rec
-                    if on_record is not None:
-                        on_record(rec)
-                    progress.advance(task)
+            with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker) as pool:
+                queue = iter(todo)
+                running: set[Future[dict[str, Any]]] = set()
+                while True:
+                    while len(running) < workers and allowed():
+                        nxt = next(queue, None)
+                        if nxt is None:
+                            break
+                        running.add(pool.submit(_run, nxt))
+                    if not running:
+                        break
+                    finished, running = wait(running, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        take(fut.result())
     return records

@@ -60,7 +60,7 @@ def summarize(recs: Sequence[Record]) -> dict[str, Any]:
 
 
 def _recs(records: dict[str, Record], specs: Sequence[TrialSpec]) -> list[Record]:
-    return [records[s.key] for s in specs if s.key in records]
+    return [records[s.key] for s in specs if s.key in records and "error" not in records[s.key]]
 
 
 def reliability_quality(recs: Sequence[Record], tau_r: float) -> dict[str, float]:

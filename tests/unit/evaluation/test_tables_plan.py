@@ -142,3 +142,13 @@ def test_profiles_and_scenes():
     occ_m, _ = scene.reference_occupancy()
     occ_b, _ = base.reference_occupancy()
     assert occ_m.sum() >= occ_b.sum() and not math.isnan(float(occ_m.sum()))
+
+
+def test_runner_deadline_in_the_past_runs_nothing_and_keeps_done():
+    from glareguard.evaluation.jobs import TrialSpec
+    from glareguard.evaluation.runner import run_specs
+
+    spec = TrialSpec("L0", "validity_gating", "window", 0)
+    done = {"x": {"key": "x"}, "bad": {"key": "bad", "error": "boom"}}
+    out = run_specs([spec], 1, done, deadline_unix_s=0.0)
+    assert out == {"x": {"key": "x"}}  # error records are retried, never reported as results

@@ -312,6 +312,51 @@ def bench_fleet_cmd(
     console.print(f"wrote {out} (configs and logs in {folder})")
 
 
+def soak_cmd(
+    duration_s: Annotated[float, typer.Option(help="length of the measured window")] = 600.0,
+    rate: Annotated[float, typer.Option(help="source frame rate (Hz)")] = 30.0,
+    out: Annotated[Path, typer.Option(help="JSON report")] = Path("soak.json"),
+    model: Annotated[Path | None, typer.Option(help="DRM-Net ONNX (default: the shipped model)")] = None,
+    glare: Annotated[str, typer.Option(help="simulated glare level L0 | L1 | L2")] = "L2",
+    warmup_s: Annotated[float, typer.Option(help="seconds before the window starts")] = 20.0,
+    work: Annotated[Path | None, typer.Option(help="folder for configs, logs, stats (default: temp)")] = None,
+) -> None:
+    """Robot + edge namespaces over TLS with the real services for DURATION: seq gaps, RSS growth, latency."""
+    import tempfile
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from glareguard.deploy.netns import namespace_support
+    from glareguard.deploy.soak import SoakOptions, run_soak, write
+    from glareguard.errors import ServiceError
+
+    reason = namespace_support()
+    if reason is not None:
+        raise ServiceError(f"the soak needs network namespaces: {reason}")
+    opts = SoakOptions(duration_s=duration_s, rate_hz=rate, warmup_s=warmup_s, glare=glare, model=model)
+    folder = work or Path(tempfile.mkdtemp(prefix="glareguard-soak-"))
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console) as bar:
+        task = bar.add_task("soak", total=1.0)
+        report = run_soak(folder, opts, lambda frac, msg: bar.update(task, completed=frac, description=msg))
+    write(out, report)
+    table = Table(title=f"soak {duration_s:g} s at {rate:g} FPS, robot + edge over TLS")
+    for col in ("process", "RSS start MB", "RSS end MB", "growth %"):
+        table.add_column(col, justify="right")
+    for name, r in report["rss"].items():
+        growth = "exited" if r["growth_pct"] is None else f"{r['growth_pct']:+.1f}"
+        end = "-" if r["end_mb"] is None else f"{r['end_mb']:.0f}"
+        table.add_row(name, f"{r['start_mb']:.0f}", end, growth)
+    console.print(table)
+    edge = report["edge"]
+    lat = edge["latency_ms"] or {}
+    console.print(
+        f"edge: {edge['costmaps']} costmaps, {edge['seq'].get('missing')} missing in "
+        f"{edge['seq'].get('gap_events')} gaps, e2e p50 {lat.get('p50')} ms p99 {lat.get('p99')} ms; "
+        f"checks {report['checks']}"
+    )
+    console.print(f"wrote {out} (logs in {folder / 'logs'})")
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     app.command("router")(router_cmd)
     app.command("certs")(certs_cmd)
@@ -320,5 +365,6 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     deploy_app.command("examples")(examples_cmd)
     deploy_app.command("compact")(compact_cmd)
     deploy_app.command("replay")(replay_cmd)
+    deploy_app.command("soak")(soak_cmd)
     bench_app.command("fleet")(bench_fleet_cmd)
     app.add_typer(deploy_app, name="deploy")

@@ -83,6 +83,7 @@ class DeploymentPlan(BaseModel):
         description="a link whose queue stays full this long under BLOCK is closed, so a dead edge "
         "link cannot stall the robot's own pipeline for longer",
     )
+    drop_wait_us: int = Field(default=5000, ge=0, description="DROP puts wait this long for queue space")
     connect_retry_max_ms: int = Field(default=2000, ge=100, description="edge: max reconnect period")
 
     @field_validator("robots")
@@ -154,7 +155,14 @@ def _tx(plan: DeploymentPlan) -> dict[str, Any]:
     return {
         "lease": plan.lease_ms,
         "keep_alive": 4,
-        "queue": {"congestion_control": {"block": {"wait_before_close": plan.block_wait_before_close_us}}},
+        "queue": {
+            "congestion_control": {
+                "block": {"wait_before_close": plan.block_wait_before_close_us},
+                # A DROP message waits this long for queue space before it is dropped: rides out a
+                # momentary burst on a healthy link, costs at most this per message on a dead one.
+                "drop": {"wait_before_drop": plan.drop_wait_us},
+            }
+        },
     }
 
 
@@ -199,6 +207,20 @@ def robot_router_config(plan: DeploymentPlan, robot_id: str, password: str) -> d
                     "dictionary_file": str(plan.dictionary(robot.host_name)),
                 }
             },
+        },
+        # What leaves the robot over TLS (to the edge) is sent with congestion control DROP whatever the
+        # publisher asked for: the services publish with BLOCK, and a dead or slow edge link must never
+        # stall the robot's own pipeline. A dropped costmap shows as a sequence gap at the edge.
+        "qos": {
+            "network": [
+                {
+                    "id": "edge-link-never-blocks",
+                    "messages": ["put"],
+                    "flows": ["egress"],
+                    "link_protocols": ["tls"],
+                    "overwrite": {"congestion_control": "drop"},
+                }
+            ]
         },
         "access_control": acl_config(subjects),
     }

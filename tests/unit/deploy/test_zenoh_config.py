@@ -113,3 +113,14 @@ def test_duplicate_robots_and_unknown_robot_are_refused(tmp_path: Path) -> None:
         DeploymentPlan(root=tmp_path, robots=[RobotHost(robot_id="a", address="x")] * 2)
     with pytest.raises(ConfigError, match="not in the plan"):
         plan(tmp_path).robot("r9")
+
+
+def test_edge_link_never_blocks_the_robot_and_hosts_share_no_memory(tmp_path: Path) -> None:
+    p = plan(tmp_path)
+    robot = robot_router_config(p, "r1", "pw")
+    (rule,) = robot["qos"]["network"]
+    assert rule["flows"] == ["egress"] and rule["link_protocols"] == ["tls"] and rule["messages"] == ["put"]
+    assert rule["overwrite"] == {"congestion_control": "drop"}
+    cc = robot["transport"]["link"]["tx"]["queue"]["congestion_control"]
+    assert cc == {"block": {"wait_before_close": 1_000_000}, "drop": {"wait_before_drop": 5000}}
+    assert edge_router_config(p, "pw")["transport"]["shared_memory"] == {"enabled": False}

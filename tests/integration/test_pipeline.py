@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import msgpack
 import pytest
 
 from glareguard.bus import BusSettings
@@ -72,15 +73,27 @@ def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path) -> No
             # bad messages on both inputs: counted, dropped, the pipeline keeps going
             frames = bus.publisher(keys.rgbd(RID))
             maps = bus.publisher(keys.reliability(RID))
-            for junk in (b"garbage", b"\x81\xa4type\xa8RgbdFrame", b"\xc1" * 64):
-                frames.put(junk)
-                maps.put(junk)
 
             def fusion_bad() -> int:
                 svc = _health(base)[1].get("services", {}).get("fusion", {})
                 return int(svc.get("counters", {}).get("bad_messages", 0))
 
-            wait_for(lambda: fusion_bad() >= 6, 10.0, "fusion counting the bad messages")
+            real = codec.peek(codec.encode(cm))  # a well-formed message, then spoiled
+            real["header"]["schema_version"] = 99
+            wrong_version = msgpack.packb(real, use_bin_type=True)
+            real["header"]["schema_version"] = 1
+            real["type"] = "RgbdFrame"  # a costmap body posing as a frame: wrong fields and shapes
+            wrong_shape = msgpack.packb(real, use_bin_type=True)
+            oversized = b"\xc6" + (20 * 1024 * 1024).to_bytes(4, "big") + bytes(20 * 1024 * 1024)
+            junk = [b"garbage", b"\x81\xa4type\xa8RgbdFrame", wrong_version, wrong_shape, oversized]
+            # one key at a time: the subscriptions hold 8 samples, so a burst on both could overwrite some
+            for payload in junk:
+                frames.put(payload)
+            wait_for(lambda: fusion_bad() >= len(junk), 10.0, "fusion counting the bad frames")
+            for payload in junk:
+                maps.put(payload)
+
+            wait_for(lambda: fusion_bad() >= 2 * len(junk), 10.0, "fusion counting the bad messages")
             sub.drain()
             after = codec.decode(
                 wait_for(lambda: sub.recv(timeout_s=0.5), 5.0, "costmaps after junk").payload, Costmap

@@ -84,12 +84,16 @@ def create_app(state: MonitorState) -> FastAPI:
             costmap_png(cm.costs, scale), media_type="image/png", headers={"Cache-Control": "no-store"}
         )
 
-    @app.get("/reliability.png", summary="Downsampled latest reliability map", responses={200: PNG, 404: {}})
+    @app.get(
+        "/reliability.png",
+        summary="Latest reliability map (downsampled) over the camera image",
+        responses={200: PNG, 404: {}},
+    )
     def reliability_image() -> Response:
         preview, meta = state.reliability_preview()
         if preview is None:
             return JSONResponse({"detail": "no reliability map received yet"}, status_code=404)
-        png = reliability_png(preview, float(meta.get("tau_r", 0.3)))
+        png = reliability_png(preview, float(meta.get("tau_r", 0.3)), state.rgb_preview())
         return Response(png, media_type="image/png", headers={"Cache-Control": "no-store"})
 
     @app.get("/reliability", summary="Metadata of the latest reliability map")

@@ -9,7 +9,7 @@ import time
 from glareguard.bus.service import ServiceBase
 from glareguard.bus.transport import Transport
 from schemas import keys
-from schemas.messages import Costmap, Heartbeat, ReliabilityMap, SlowdownTrigger
+from schemas.messages import Costmap, Heartbeat, ReliabilityMap, RgbdFrame, SlowdownTrigger
 from services.monitor.settings import MonitorSettings
 from services.monitor.state import MonitorState
 
@@ -23,6 +23,7 @@ class MonitorNode:
         # Costmaps are small and each one carries a latency sample: keep enough to never skip one.
         self._costmaps = transport.subscribe(keys.costmap(rid), capacity=256)
         self._reliability = transport.subscribe(keys.reliability(rid), capacity=1)
+        self._frames = transport.subscribe(keys.rgbd(rid), capacity=1)  # for the overlay, newest only
         self._status = transport.subscribe(keys.status(rid), capacity=64)
         self._slowdown = transport.subscribe(keys.slowdown(rid), capacity=64)
         self._alive = transport.liveliness(keys.alive(rid))
@@ -57,6 +58,10 @@ class MonitorNode:
                 rm = self.base.decode(rel, ReliabilityMap)
                 if rm is not None:
                     self.state.on_reliability(rm)
+                frame_sample = self._frames.try_recv()
+                frame = self.base.decode(frame_sample, RgbdFrame) if frame_sample is not None else None
+                if frame is not None and frame.rgb is not None:
+                    self.state.on_rgb(frame.rgb)
             handled += 1
         self.state.set_alive({keys.service_of(k) for k in self._alive.alive()})
         self.state.counters["bad_messages"] = self.base.counters["bad_messages"]

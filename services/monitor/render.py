@@ -37,14 +37,21 @@ def costmap_png(costs: npt.NDArray[np.uint8], scale: int = 2) -> bytes:
     return buf.getvalue()
 
 
-def reliability_png(reliability: npt.NDArray[np.float32], tau_r: float) -> bytes:
-    """PNG of a reliability map: green = reliable, red = unreliable, pixels under tau_R darkened."""
+def reliability_png(
+    reliability: npt.NDArray[np.float32], tau_r: float, rgb: npt.NDArray[np.uint8] | None = None
+) -> bytes:
+    """PNG of a reliability map: green = reliable, red = unreliable, pixels under tau_R darkened.
+
+    With ``rgb`` of the same (rows, cols) the colours are blended over the camera image (an overlay).
+    """
     r = np.clip(np.nan_to_num(reliability), 0.0, 1.0)
-    rgb = np.empty((*r.shape, 3), dtype=np.uint8)
-    rgb[..., 0] = np.rint(255 * (1 - r))
-    rgb[..., 1] = np.rint(255 * r)
-    rgb[..., 2] = 40
-    rgb[r < tau_r] //= 2
+    colour = np.empty((*r.shape, 3), dtype=np.float32)
+    colour[..., 0] = 255 * (1 - r)
+    colour[..., 1] = 255 * r
+    colour[..., 2] = 40
+    colour[r < tau_r] *= 0.5
+    if rgb is not None and rgb.shape[:2] == r.shape:
+        colour = 0.55 * rgb.astype(np.float32) + 0.45 * colour
     buf = io.BytesIO()
-    Image.fromarray(rgb, mode="RGB").save(buf, format="PNG")
+    Image.fromarray(np.rint(colour).astype(np.uint8), mode="RGB").save(buf, format="PNG")
     return buf.getvalue()

@@ -42,6 +42,7 @@ class MonitorState:
         self._costmap: Costmap | None = None
         self._costmap_mono: float | None = None
         self._reliability: npt.NDArray[np.float32] | None = None
+        self._rgb: npt.NDArray[np.uint8] | None = None
         self._reliability_meta: dict[str, Any] = {}
         self._slowdown: SlowdownTrigger | None = None
         self._transitions: deque[dict[str, Any]] = deque(maxlen=settings.transitions_kept)
@@ -90,6 +91,11 @@ class MonitorState:
                 "skipped_frames": rm.skipped_frames,
                 "low_ratio": float(np.mean(preview < rm.tau_r)) if preview.size else 0.0,
             }
+
+    def on_rgb(self, rgb: npt.NDArray[np.uint8], stride: int = 4) -> None:
+        """Keep a downsampled colour image for the reliability overlay."""
+        with self._lock:
+            self._rgb = np.ascontiguousarray(rgb[::stride, ::stride])
 
     def on_slowdown(self, trig: SlowdownTrigger) -> None:
         with self._lock:
@@ -211,6 +217,10 @@ class MonitorState:
     def reliability_preview(self) -> tuple[npt.NDArray[np.float32] | None, dict[str, Any]]:
         with self._lock:
             return self._reliability, dict(self._reliability_meta)
+
+    def rgb_preview(self) -> npt.NDArray[np.uint8] | None:
+        with self._lock:
+            return self._rgb
 
     def prometheus(self, now: float | None = None) -> str:
         """Prometheus text exposition (version 0.0.4) of health, latency and counters."""

@@ -136,7 +136,11 @@ def test_latency_costmap_png_slowdown_metrics_and_sse(rig: Any) -> None:
     )
     png = get(app, "/costmap.png?scale=1")
     assert png.headers["content-type"] == "image/png" and png.content[:8] == b"\x89PNG\r\n\x1a\n"
-    assert get(app, "/reliability.png").status_code == 200
+    plain = get(app, "/reliability.png")
+    assert plain.status_code == 200
+    node.state.on_rgb(np.full((8, 8, 3), 200, np.uint8))  # same stride as the 8x8 map preview: 2x2
+    overlay = get(app, "/reliability.png")
+    assert overlay.status_code == 200 and overlay.content != plain.content
     assert get(app, "/reliability").json()["low_ratio"] == 1.0
     sd = get(app, "/slowdown").json()
     assert sd["active"] is False and [t["active"] for t in sd["transitions"]] == [False, True, False]

@@ -19,6 +19,37 @@ import numpy.typing as npt
 F32 = npt.NDArray[np.float32]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _ranked(buf: F32, n: int, k_lo: int, k_hi: int) -> tuple[float, float]:
+    """Values of rank k_lo and k_hi (0-based) in buf[0:n] by rank counting.
+
+    buf[i] has rank k when (# values < buf[i]) <= k < (# values <= buf[i]). The inner count is
+    branch-free and vectorises; for at most 25 values this beats sorting and quickselect (their
+    data-dependent branches mispredict on noisy depth).
+    """
+    lo = np.nan
+    hi = np.nan
+    found_lo = False
+    found_hi = False
+    for i in range(n):
+        x = buf[i]
+        less = 0
+        leq = 0
+        for j in range(n):
+            y = buf[j]
+            less += y < x
+            leq += y <= x
+        if not found_lo and less <= k_lo < leq:
+            lo = np.float64(x)
+            found_lo = True
+        if not found_hi and less <= k_hi < leq:
+            hi = np.float64(x)
+            found_hi = True
+        if found_lo and found_hi:
+            break
+    return lo, hi
+
+
 @numba.njit(cache=True, nogil=True)
 def _median_kernel(depth: F32, k: int, min_valid_fraction: float, out: F32) -> None:
     h, w = depth.shape
@@ -36,19 +67,16 @@ def _median_kernel(depth: F32, k: int, min_valid_fraction: float, out: F32) -> N
                 for uu in range(u0, u1):
                     d = depth[vv, uu]
                     if d > 0.0:
-                        # insertion sort into buf[0:n]
-                        j = n
-                        while j > 0 and buf[j - 1] > d:
-                            buf[j] = buf[j - 1]
-                            j -= 1
-                        buf[j] = d
+                        buf[n] = d
                         n += 1
             if n < min_valid:
                 out[v, u] = 0.0
             elif n % 2 == 1:
-                out[v, u] = buf[n // 2]
+                mid, _ = _ranked(buf, n, n // 2, n // 2)
+                out[v, u] = np.float32(mid)
             else:
-                out[v, u] = np.float32(0.5 * (np.float64(buf[n // 2 - 1]) + np.float64(buf[n // 2])))
+                lower, upper = _ranked(buf, n, n // 2 - 1, n // 2)
+                out[v, u] = np.float32(0.5 * (lower + upper))
 
 
 def median_filter_depth(depth_m: F32, kernel: int = 5, min_valid_fraction: float = 0.5) -> F32:

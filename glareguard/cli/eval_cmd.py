@@ -27,6 +27,12 @@ def eval_cmd(
     workers: Annotated[
         int | None, typer.Option("--workers", help="Worker processes (default: the profile's).")
     ] = None,
+    ablation_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "--ablation-dir", help="Folder with Table IV's ablation models (default: the model's folder)."
+        ),
+    ] = None,
     deadline: Annotated[
         str | None,
         typer.Option(
@@ -65,7 +71,7 @@ def eval_cmd(
     from glareguard.evaluation.evaluate import run_evaluation
 
     prof = get_profile(profile, workers=workers)
-    results = run_evaluation(prof, out, model, command, _deadline(deadline))
+    results = run_evaluation(prof, out, model, command, _deadline(deadline), ablation_dir)
     table = Table(title=f"Table V (profile {prof.name})")
     for col in (
         "level",

@@ -32,7 +32,7 @@ PROTOCOL = (
     "trial is scored. Evaluation region = cells a second engine fed with the clean depth observed.",
     "Trial i of a setting: scene category SCENES[i % 3], scene seed i // 3, that scene's first start-goal "
     "pair (3-9 m apart on the full profile); every method gets the same tasks, so Table IX pairs trials.",
-    "Success = goal within 0.25 m, no contact, within 3 x the ideal time + 20 s. Collision = the footprint "
+    "Success = goal within 0.25 m, no contact, within 2.5 x the ideal time + 15 s. Collision = the footprint "
     "touched the true geometry (glass included). Emergency stop = a lethal cell in the footprint-wide box "
     "up to 0.3 m ahead while driving forward; each transition into it counts once.",
     "PLR denominator = the distance the same robot drives on the true-geometry costmap (an ideal sensor).",
@@ -67,10 +67,12 @@ def run_evaluation(
     model: Path | None,
     command: str,
     deadline_unix_s: float | None = None,
+    ablation_dir: Path | None = None,
 ) -> dict[str, Any]:
     """Run ``profile`` and write report.md, results.json and the figures into ``out_dir``.
 
     ``deadline_unix_s``: start no trial after it (see ``runner.run_specs``); the report says so.
+    ``ablation_dir``: where Table IV's ablation models are (default: the model's folder).
     """
     from services.reliability.estimator import ReliabilityEstimator
 
@@ -82,7 +84,9 @@ def run_evaluation(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"cannot create output folder {out_dir}: {exc}") from exc
-    plan = build_plan(profile, str(model_path), model_path.parent)
+    plan = build_plan(
+        profile, str(model_path), ablation_dir if ablation_dir is not None else model_path.parent
+    )
     specs = plan.all_specs()
     log = out_dir / "records.jsonl"
     done: dict[str, dict[str, Any]] = {}

@@ -41,11 +41,14 @@ TABLE_VII_ROWS: tuple[tuple[float, float], ...] = (
     (0.85, 0.3),
 )
 TABLE_VIII_METHODS: tuple[str, ...] = ("baseline_tsdf", "drm_rgf")
-# Table IV: the ablation models engineer D ships beside the default (file stem -> row label).
-TABLE_IV_MODELS: tuple[tuple[str, str], ...] = (
-    ("drm_net_binary", "Binary target + Δdepth + multi-view ref."),
-    ("drm_net_rgbd", "Soft target + RGB-D only + multi-view ref."),
-    ("drm_net_temporal_ref", "Soft target + Δdepth + temporal-filter ref. only"),
+# Table IV: the ablation models looked for in the ablation folder (accepted file stems -> row label).
+TABLE_IV_MODELS: tuple[tuple[tuple[str, ...], str], ...] = (
+    (("drm_net_binary", "binary", "binary_target"), "Binary target + Δdepth + multi-view ref."),
+    (("drm_net_rgbd", "rgbd", "rgbd_only", "no_delta"), "Soft target + RGB-D only + multi-view ref."),
+    (
+        ("drm_net_temporal_ref", "temporal_ref", "temporal"),
+        "Soft target + Δdepth + temporal-filter ref. only",
+    ),
 )
 
 
@@ -87,7 +90,8 @@ class EvalPlan:
 
 
 def build_plan(profile: EvalProfile, model: str | None, models_dir: Path | None = None) -> EvalPlan:
-    """All specs of ``profile``; ``model`` is the DRM-Net ONNX path (None = shipped)."""
+    """All specs of ``profile``; ``model`` is the DRM-Net ONNX path (None = shipped); Table IV's ablation
+    models are looked for in ``models_dir`` (see ``TABLE_IV_MODELS``)."""
 
     def spec(
         glare: str,
@@ -142,10 +146,10 @@ def build_plan(profile: EvalProfile, model: str | None, models_dir: Path | None 
     }
     tiv: dict[str, list[TrialSpec]] = {}
     if models_dir is not None:
-        for stem, label in TABLE_IV_MODELS:
-            path = models_dir / f"{stem}.onnx"
-            if path.exists():
-                tiv[label] = [spec("L2", "drm_rgf", i, mdl=str(path)) for i in range(profile.trials_iv)]
+        for stems, label in TABLE_IV_MODELS:
+            found = [models_dir / f"{stem}.onnx" for stem in stems if (models_dir / f"{stem}.onnx").exists()]
+            if found:
+                tiv[label] = [spec("L2", "drm_rgf", i, mdl=str(found[0])) for i in range(profile.trials_iv)]
     tiv["Soft target + Δdepth + multi-view ref. (default)"] = tv[("L2", "drm_rgf")][: profile.trials_iv]
     deg = {
         (sc, sd): [

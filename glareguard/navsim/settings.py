@@ -68,8 +68,8 @@ class NavSettings(_Section):
     """Everything one closed-loop trial needs besides the scene and the perception."""
 
     dt_s: float = Field(0.2, gt=0.0)
-    time_limit_factor: float = Field(3.0, gt=1.0)
-    time_limit_extra_s: float = Field(20.0, ge=0.0)
+    time_limit_factor: float = Field(2.5, gt=1.0)
+    time_limit_extra_s: float = Field(15.0, ge=0.0)
     robot: RobotSettings = RobotSettings()
     planner: PlannerSettings = PlannerSettings()
     controller: ControllerSettings = ControllerSettings()

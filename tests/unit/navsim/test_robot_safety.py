@@ -75,6 +75,6 @@ def test_grid_frame():
 
 def test_settings_time_limit_and_validation():
     s = NavSettings()
-    assert s.time_limit_s(5.0) == pytest.approx(3.0 * 5.0 / 0.5 + 20.0)
+    assert s.time_limit_s(5.0) == pytest.approx(2.5 * 5.0 / 0.5 + 15.0)
     with pytest.raises(ValueError):
         NavSettings.model_validate({"slowdown": {"slow_speed_mps": 0.9}})

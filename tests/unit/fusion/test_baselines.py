@@ -1,7 +1,12 @@
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from services.fusion.baselines.median import median_filter_depth
 from services.fusion.baselines.temporal import TemporalFilter
@@ -103,3 +108,27 @@ def test_tsdf_content_survives_window_shift() -> None:
     eng.update(np.full(TINY.shape, 2.0, np.float32), POSE)
     snap = eng.update(np.zeros(TINY.shape, np.float32), level_pose(0.55, 0.05, 1.0))
     assert snap.state[30, 45] == 1  # world x 2.05 is 5 cells further left
+
+
+def _median_reference(d: np.ndarray, k: int = 5, frac: float = 0.5) -> np.ndarray:
+    """Slow, obvious version of the hole-aware median (np.sort per window)."""
+    h, w = d.shape
+    r = k // 2
+    out = np.zeros_like(d)
+    for v in range(h):
+        for u in range(w):
+            win = d[max(v - r, 0) : v + r + 1, max(u - r, 0) : u + r + 1]
+            vals = np.sort(win[win > 0])
+            n = vals.size
+            if n >= max(1, math.ceil(frac * win.size - 1e-9)):
+                if n % 2:
+                    out[v, u] = vals[n // 2]
+                else:
+                    out[v, u] = np.float32(0.5 * (float(vals[n // 2 - 1]) + float(vals[n // 2])))
+    return out
+
+
+@settings(max_examples=30, deadline=None)
+@given(hnp.arrays(np.float32, (9, 11), elements=st.sampled_from([0.0, 0.0, 0.5, 1.0, 1.5, 2.25, 3.0, 7.0])))
+def test_median_matches_sorting_reference(d: np.ndarray) -> None:
+    np.testing.assert_array_equal(median_filter_depth(d), _median_reference(d))

@@ -139,7 +139,7 @@ class RealSenseProvider:
             import pyrealsense2 as rs
         except ImportError as exc:
             raise ServiceError(
-                "source kind 'realsense' needs pyrealsense2: pip install 'glareguard[realsense]'"
+                "source kind 'realsense' needs pyrealsense2 (the 'realsense' extra of glareguard): pip install pyrealsense2"
             ) from exc
         self._rs: Any = rs
         ctx = rs.context()

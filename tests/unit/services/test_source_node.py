@@ -84,5 +84,5 @@ def test_recording_needs_a_path_and_realsense_needs_the_extra(monkeypatch: pytes
     with pytest.raises(ServiceError, match="recording.path"):
         RecordingProvider(RecordingSourceSettings())
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)  # import fails as if not installed
-    with pytest.raises(ServiceError, match=r"glareguard\[realsense\]"):
+    with pytest.raises(ServiceError, match="realsense. extra of glareguard"):
         RealSenseProvider(RealSenseSettings())

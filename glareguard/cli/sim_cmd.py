@@ -204,6 +204,25 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             f"wrote {len(entries)} sequences to {out}: train {n['train']}, val {n['val']}, test {n['test']}"
         )
 
+    @sim_app.command("figures")
+    def sim_figures(
+        out: Path = typer.Option(
+            Path("docs/img"), "--out", help="Folder for sim_L0.png, sim_L2.png, sim_levels.png."
+        ),
+        seed: int = typer.Option(3, "--seed", help="Sequence seed."),
+        index: int = typer.Option(40, "--index", help="Frame index within the sequence."),
+    ) -> None:
+        """Pictures of L0 and L2 frames (RGB, measured depth, error) for the docs."""
+        from rich.console import Console
+
+        from glareguard.errors import InputError
+        from glareguard.sim.figures import write_doc_figures
+
+        if seed < 0 or index < 0:
+            raise InputError("--seed and --index must be >= 0")
+        for p in write_doc_figures(out, seed=seed, index=index):
+            Console().print(f"wrote {p} ({p.stat().st_size // 1024} KB)")
+
     @bench_app.command("sim")
     def bench_sim(
         out: Path = typer.Option(..., "--out", help="Write the JSON results here."),

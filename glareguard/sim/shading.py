@@ -163,8 +163,13 @@ def shade(
     rgb: np.ndarray,
     spec_out: np.ndarray,
     sun_out: np.ndarray,
+    lum_out: np.ndarray,
 ) -> None:
-    """Write ``rgb`` uint8 (H, W, 3) and the cue fields ``spec_out`` / ``sun_out`` (float32, (H, W))."""
+    """Write ``rgb`` uint8 (H, W, 3) and the cue fields ``spec_out`` / ``sun_out`` (float32, (H, W)).
+
+    ``lum_out[0]`` receives the mean linear luminance (clipped at 2 per pixel so highlights do not
+    dominate): the auto-exposure of the next frame is derived from it."""
+    lum_sum = 0.0
     height, width = depth_gt.shape
     gamma_lut = (np.arange(4096) / 1023.0) ** (1.0 / 2.2)
     sx, sy, sz = sun_dir[0], sun_dir[1], sun_dir[2]
@@ -244,6 +249,8 @@ def shade(
                     spec_first = gspec + fres * env
             spec_out[v, u] = spec_first
             sun_out[v, u] = sun_val
+            lum = (cr + cg + cb) / 3.0
+            lum_sum += lum if lum < 2.0 else 2.0
             # Exposure, gamma, sensor noise, clipping.
             nse = (hash01(u, v, seed * 7919 + frame) - 0.5) * 0.03
             for c in range(3):
@@ -252,3 +259,4 @@ def shade(
                 li = 0 if li < 0 else (4095 if li > 4095 else li)
                 q = int((gamma_lut[li] + nse) * 255.0 + 0.5)
                 rgb[v, u, c] = 255 if q > 255 else (0 if q < 0 else q)
+    lum_out[0] = lum_sum / (height * width)

@@ -28,6 +28,7 @@ from glareguard.sim.shading import shade
 RANGE_MIN_M = 0.17
 RANGE_MAX_M = 10.0
 _MAX_LIGHTS = 6
+AE_TARGET = 0.3  # mean linear luminance the RGB auto-exposure aims for
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,7 @@ class Simulator:
         self._lf_pos = rng.uniform(0, [h, w, h, w])
         self._lf_vel = rng.normal(0, 0.7 * scale, 4)
         self._frame = 0
+        self._exposure: float | None = None
         self._hole_map = np.empty((h, w), np.int32)
         self._spike_map = np.empty((h, w), np.int32)
 
@@ -177,33 +179,19 @@ class Simulator:
         rgb = np.empty((h, w, 3), np.uint8)
         spec = np.empty((h, w), np.float32)
         sun = np.empty((h, w), np.float32)
-        shade(
-            o,
-            np.ascontiguousarray(T[:3, 2]),
-            hits.depth_gt,
-            hits.depth_opaque,
-            hits.material,
-            hits.opaque_material,
-            hits.point,
-            hits.normal,
-            hits.glass_normal,
-            hits.ray,
-            M.MATERIALS,
-            lights,
-            sc.windows,
-            sc.sun_dir,
-            pr.led,
-            pr.window,
-            pr.sun,
-            pr.gloss,
-            pr.ambient,
-            0.8,
-            self.seed,
-            self._frame,
-            rgb,
-            spec,
-            sun,
-        )
+        lum = np.zeros(1, np.float64)
+        args = (
+            o, np.ascontiguousarray(T[:3, 2]), hits.depth_gt, hits.depth_opaque, hits.material,
+            hits.opaque_material, hits.point, hits.normal, hits.glass_normal, hits.ray, M.MATERIALS, lights,
+            sc.windows, sc.sun_dir, pr.led, pr.window, pr.sun, pr.gloss, pr.ambient,
+        )  # fmt: skip
+        if self._exposure is None:
+            # First frame of a sequence: meter the scene once, as the camera's auto-exposure would.
+            shade(*args, 1.0, self.seed, self._frame, rgb, spec, sun, lum)
+            self._exposure = AE_TARGET / max(float(lum[0]), 1e-3)
+        shade(*args, self._exposure, self.seed, self._frame, rgb, spec, sun, lum)
+        # Auto-exposure settles over a few frames; highlights and sun patches still clip.
+        self._exposure = 0.6 * self._exposure + 0.4 * AE_TARGET / max(float(lum[0]), 1e-3)
         self._spikes.render(self._edge_tex, self._spike_map)
         self._holes.render(self._edge_tex, self._hole_map)
         pos = self._lf_pos.astype(np.int64)

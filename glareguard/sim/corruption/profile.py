@@ -93,13 +93,13 @@ _BASE: dict[str, GlareProfile] = {
         glass_refl_t=1e9,
         spike_exponent=1.0,
         spike_blobs=BlobParams(
-            rate=0.4,
+            rate=0.55,
             mean_life=8.0,
             r_min_px=10.0,
             r_max_px=40.0,
             alpha=2.0,
-            value_scale=0.75,
-            value_sigma=0.2,
+            value_scale=0.62,
+            value_sigma=0.1,
         ),
         hole_blobs=BlobParams(rate=0.05, mean_life=8.0, r_min_px=2.0, r_max_px=40.0),
     ),
@@ -114,10 +114,10 @@ _BASE: dict[str, GlareProfile] = {
         dark_p=0.1,
         graze_cos=0.08,
         spec_hole_t=0.8,
-        spec_mirror_t=0.78,
-        glass_see=0.01,
+        spec_mirror_t=0.8,
+        glass_see=0.0,
         glass_hole=0.5,
-        glass_refl_t=6.0,
+        glass_refl_t=1e9,
         sun_hole_t=0.35,
         speckle_p=0.15,
         sun_sigma=3.0,
@@ -145,15 +145,15 @@ _BASE: dict[str, GlareProfile] = {
         graze_cos=0.16,
         spec_hole_t=0.4,
         spec_mirror_t=0.3,
-        glass_see=0.15,
-        glass_hole=0.5,
-        glass_refl_t=2.5,
+        glass_see=0.08,
+        glass_hole=0.35,
+        glass_refl_t=4.0,
         sun_hole_t=0.25,
         speckle_p=0.3,
         sun_sigma=6.0,
-        spike_exponent=0.7,
+        spike_exponent=1.0,
         spike_blobs=BlobParams(
-            rate=20.0,
+            rate=26.0,
             mean_life=10.0,
             r_min_px=14.0,
             alpha=1.8,
@@ -161,7 +161,7 @@ _BASE: dict[str, GlareProfile] = {
             value_scale=1.5,
             value_sigma=1.0,
         ),
-        hole_blobs=BlobParams(rate=10.0, mean_life=10.0, r_min_px=14.0, alpha=1.8),
+        hole_blobs=BlobParams(rate=8.0, mean_life=10.0, r_min_px=14.0, alpha=1.8),
     ),
 }
 
@@ -170,6 +170,9 @@ _BASE: dict[str, GlareProfile] = {
 _SCENE_TWEAKS: dict[tuple[str, str], dict[str, object]] = {
     # The lobby is deep (10-13 m): its far wall dominates the base-noise RMSE.
     ("glass", "L0"): {"subpixel": 0.025, "far_p": 0.06},
+    ("corridor", "L0"): {"far_p": 0.06},
+    # The sunlit room is small and bright: fewer far or dark pixels, so weak returns are tuned up.
+    ("window", "L0"): {"dark_p": 0.06, "edge_p": 0.6},
 }
 
 

@@ -4,7 +4,8 @@ engine and publishes the costmap after every fused frame, the degraded ratio and
 Joining: a frame waits at most ``join_wait_s`` for the map with its ``seq``; frames the reliability
 service skipped (it serves the newest) are dropped and counted once a later pair is fused.
 
-Fallback (declared): when no reliability map arrived for ``reliability_timeout_s`` the node fuses each
+Fallback (declared): when no reliability map arrived for ``reliability_timeout_s`` while frames keep
+arriving, the node fuses each
 frame immediately with R = 1 on every pixel. In RGF that passes every valid, in-range measurement at
 full weight through the same projection, grid and hysteresis: exactly the validity/range gating
 baseline, applied to the same map so nothing already observed is lost. While in fallback the costmap
@@ -97,6 +98,7 @@ class FusionNode:
         self._pending_frames: OrderedDict[int, tuple[RgbdFrame, float, int]] = OrderedDict()
         self._pending_maps: OrderedDict[int, ReliabilityMap] = OrderedDict()
         self._last_map_mono = time.monotonic()  # startup grace: one timeout before falling back
+        self._last_frame_mono: float | None = None
         self.fallback = False
         self._slow_state: tuple[bool, str] | None = None
         self._next_slow = 0.0
@@ -141,7 +143,8 @@ class FusionNode:
                 self.base.count("bad_messages")
                 self.base.log.warning("dropped frame seq %d: intrinsics changed mid-stream", frame.header.seq)
                 continue
-            self._pending_frames[frame.header.seq] = (frame, time.monotonic(), sample.received_ns)
+            self._last_frame_mono = time.monotonic()
+            self._pending_frames[frame.header.seq] = (frame, self._last_frame_mono, sample.received_ns)
             while len(self._pending_frames) > self.settings.max_pending:
                 self._pending_frames.popitem(last=False)
                 self.base.count("frames_unjoined")
@@ -171,7 +174,10 @@ class FusionNode:
             self._take_frames(self._frames.drain())
         now = time.monotonic()
         published = 0
-        stale = now - self._last_map_mono > self.settings.reliability_timeout_s
+        timeout = self.settings.reliability_timeout_s
+        # stale only while frames flow: with no frames at all there is nothing to fall back for
+        frames_flowing = self._last_frame_mono is not None and now - self._last_frame_mono <= timeout
+        stale = now - self._last_map_mono > timeout and frames_flowing
         if stale and not self.fallback:
             self._enter_fallback(now)
         elif self.fallback and not stale:

@@ -31,6 +31,16 @@ class Rig:
     def out(self) -> list[Costmap]:
         return [codec.decode(s.payload, Costmap) for s in self.costmaps.drain()]
 
+    def feed_frames_until_fallback(self, first_seq: int = 100) -> None:
+        seq = [first_seq]
+
+        def fed() -> bool:
+            self.frames.put(codec.encode(frame(seq[0])))
+            seq[0] += 1
+            return self.node.fallback
+
+        self.run_until(fed)
+
     def run_until(self, pred: Any, timeout_s: float = 3.0) -> None:
         deadline = time.monotonic() + timeout_s
         while not pred():
@@ -79,22 +89,24 @@ def test_fallback_when_maps_stop_and_recovery_when_they_return() -> None:
     rig.maps.put(codec.encode(rmap(1)))
     rig.node.step(0.0)
     assert [c.fallback for c in rig.out()] == [False]
-    rig.run_until(lambda: rig.node.fallback)
-    rig.frames.put(codec.encode(frame(2)))
+    rig.feed_frames_until_fallback()  # frames keep coming, maps do not
+    rig.node.step(0.0)  # frames still pending when the timeout hit are fused in fallback
+    assert all(c.fallback for c in rig.out())
+    rig.frames.put(codec.encode(frame(2000)))
     rig.node.step(0.0)
     out = rig.out()
-    assert [(c.header.seq, c.fallback, c.method) for c in out] == [(2, True, "validity_gating")]
+    assert [(c.header.seq, c.fallback, c.method) for c in out] == [(2000, True, "validity_gating")]
     assert rig.engine.updates[-1] == 1.0  # R = 1 on every pixel: validity gating
     beats = [codec.decode(s.payload, Heartbeat) for s in rig.status.drain()]
     assert beats[-1].state == "fallback" and "validity gating" in beats[-1].detail
     trig = [codec.decode(s.payload, SlowdownTrigger) for s in rig.slow.drain()]
     assert (trig[-1].active, trig[-1].reason) == (True, "reliability_stale")
     # reliability returns
-    rig.frames.put(codec.encode(frame(3)))
-    rig.maps.put(codec.encode(rmap(3)))
+    rig.frames.put(codec.encode(frame(2001)))
+    rig.maps.put(codec.encode(rmap(2001)))
     rig.node.step(0.0)
     assert not rig.node.fallback
-    assert [(c.header.seq, c.fallback) for c in rig.out()] == [(3, False)]
+    assert [(c.header.seq, c.fallback) for c in rig.out()] == [(2001, False)]
     trig = [codec.decode(s.payload, SlowdownTrigger) for s in rig.slow.drain()]
     assert (trig[-1].active, trig[-1].reason) == (False, "clear")
     assert codec.decode(rig.status.drain()[-1].payload, Heartbeat).state == "ok"
@@ -148,3 +160,13 @@ def test_bad_messages_leave_the_costmap_untouched() -> None:
     rig.maps.put(codec.encode(rmap(4)))
     rig.node.step(0.0)
     assert [c.header.seq for c in rig.out()] == [4]
+
+
+def test_no_fallback_while_no_frames_arrive() -> None:
+    rig = Rig(reliability_timeout_s=0.1)
+    deadline = time.monotonic() + 0.3
+    while time.monotonic() < deadline:
+        rig.node.step(0.02)
+    assert not rig.node.fallback  # nothing to fuse: not a reliability problem
+    rig.feed_frames_until_fallback()
+    assert rig.node.fallback

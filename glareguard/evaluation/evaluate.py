@@ -36,6 +36,10 @@ PROTOCOL = (
     "touched the true geometry (glass included). Emergency stop = a lethal cell in the footprint-wide box "
     "up to 0.3 m ahead while driving forward; each transition into it counts once.",
     "PLR denominator = the distance the same robot drives on the true-geometry costmap (an ideal sensor).",
+    "The slow-down policy (Discussion C) is off in Tables III-IX, as in the paper; the degraded-mode table "
+    "runs DRM+RGF with and without it.",
+    "Table VI's oracle rows feed the fusion rules the soft target of Eq. 1 computed from the clean depth "
+    "(a perfect estimator of the training target): they separate the fusion rule's limits from the estimator's.",
 )
 
 

@@ -32,6 +32,7 @@ from services.fusion.settings import FusionSettings
 from services.fusion.variants import VARIANTS, VariantEngine
 
 RELIABILITY_METHODS = ("drm_rgf",)
+ORACLE_MODEL = "oracle"
 
 
 @dataclass(frozen=True)
@@ -43,8 +44,8 @@ class TrialSpec:
     scene: str
     scene_seed: int
     fusion_overrides: tuple[str, ...] = ()
-    slowdown: bool = True
-    model: str | None = None  # ONNX path; None = the shipped model
+    slowdown: bool = False  # the paper's tables run without the Discussion C policy
+    model: str | None = None  # ONNX path; None = the shipped model; "oracle" = Eq. 1 from the clean depth
     width: int = 848
     height: int = 480
     min_distance_m: float = 4.0
@@ -139,10 +140,20 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
     engine = make_engine(spec, fs, intr)
     oracle = CostmapEngine(fs, intr, "validity_gating")
     uses_r = spec.method.partition(":")[0] in RELIABILITY_METHODS
-    est = _estimator(spec.model) if uses_r else None
+    oracle_r = uses_r and spec.model == ORACLE_MODEL
+    est = _estimator(spec.model) if uses_r and not oracle_r else None
     sim_seed = 1000 * spec.scene_seed + sum(map(ord, spec.scene))
     perception = SimPerception(
-        scene, spec.glare, engine, oracle, centre, intr, est, sim_seed, profile=profile
+        scene,
+        spec.glare,
+        engine,
+        oracle,
+        centre,
+        intr,
+        est,
+        sim_seed,
+        profile=profile,
+        oracle_reliability=oracle_r,
     )
     p: Perception = perception
     res = run_trial(scene.collides, sg.start, sg.goal_xy_m, p, nav, sg.optimal_length_m)

@@ -23,6 +23,7 @@ from glareguard.camera import Intrinsics
 from glareguard.navsim.grid import GridFrame
 from glareguard.navsim.robot import Pose2D
 from glareguard.navsim.trial import CostmapView
+from glareguard.reference.targets import soft_target
 from glareguard.sim import Scene, Simulator
 from glareguard.sim.corruption.profile import GlareProfile
 from services.fusion.engine import CostmapEngine, CostmapSnapshot
@@ -87,12 +88,14 @@ class SimPerception:
         seed: int,
         profile: GlareProfile | None = None,
         sample_every: int = 64,
+        oracle_reliability: bool = False,
     ) -> None:
         self.sim = Simulator(scene, glare, intrinsics=intrinsics, seed=seed, profile=profile)
         self.engine = engine
         self.oracle = oracle
         self.centre = centre_xy_m
         self.estimator = estimator
+        self.oracle_reliability = oracle_reliability
         self.raw = EvidenceStats()
         self.accepted = EvidenceStats()
         self.low_ratio: list[float] = []
@@ -111,7 +114,10 @@ class SimPerception:
         T = self.sim.camera_pose(pose.x_m, pose.y_m, pose.yaw_rad)
         f = self.sim.render(T)
         rel: F32 | None = None
-        if self.estimator is not None:
+        if self.oracle_reliability:
+            # Upper bound: the soft target of Eq. 1 computed from the clean depth (a perfect estimator).
+            rel = soft_target(f.depth_m, f.depth_gt_m)
+        elif self.estimator is not None:
             t0 = time.perf_counter()
             rel = self.estimator.predict(f.rgb, f.depth_m, self._prev_depth)
             self.t_drm_s.append(time.perf_counter() - t0)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from glareguard.evaluation.jobs import TrialSpec
+from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec
 from glareguard.evaluation.profiles import EvalProfile
 from glareguard.evaluation.scenes import DEGRADED_SCENES
 from glareguard.sim import GLARE_LEVELS, SCENES
@@ -32,6 +32,11 @@ TABLE_VI_ROWS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("Gate-only", "drm_rgf", ("rgf.mode=gate_only",)),
     ("Weighted+Gate (paper, Eq. 3-4)", "drm_rgf", ()),
     ("Variant: reliability as rate", "drm_rgf:rate", ()),
+)
+# Upper bounds: the same rules fed the soft target of Eq. 1 computed from the clean depth.
+TABLE_VI_ORACLE_ROWS: tuple[tuple[str, str], ...] = (
+    ("Weighted+Gate, oracle reliability (Eq. 1 from clean depth)", "drm_rgf"),
+    ("Variant: rate, oracle reliability", "drm_rgf:rate"),
 )
 TABLE_VII_ROWS: tuple[tuple[float, float], ...] = (
     (0.75, 0.3),
@@ -100,7 +105,7 @@ def build_plan(profile: EvalProfile, model: str | None, models_dir: Path | None 
         overrides: tuple[str, ...] = (),
         scene: str | None = None,
         seed: int | None = None,
-        slowdown: bool = True,
+        slowdown: bool = False,
         mdl: str | None = model,
     ) -> TrialSpec:
         cat, sseed = trial_scene(i)
@@ -127,6 +132,8 @@ def build_plan(profile: EvalProfile, model: str | None, models_dir: Path | None 
     for m in ("baseline_tsdf", "drm_rgf"):
         tv[("L2", m)][0] = replace(tv[("L2", m)][0], keep_maps=True)
     tvi = {label: [spec("L2", m, i, ov) for i in range(profile.trials_vi)] for label, m, ov in TABLE_VI_ROWS}
+    for label, m in TABLE_VI_ORACLE_ROWS:
+        tvi[label] = [spec("L2", m, i, mdl=ORACLE_MODEL) for i in range(profile.trials_vi)]
     tvii = {
         (lam, tau): [
             spec(

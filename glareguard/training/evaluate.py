@@ -33,7 +33,7 @@ F32 = npt.NDArray[np.float32]
 def evaluate_sequences(
     estimator: ReliabilityEstimator,
     sequences: list[Path],
-    pixel_stride: int = 2,
+    pixel_stride: int = 4,
     progress: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
     """AUPRC / F1 of 1 - R for corrupted pixels over whole recordings that carry clean depth."""
@@ -75,7 +75,7 @@ def evaluate_sequences(
         "definition": (
             "AUPRC/F1 of 1-R for corrupted pixels (glareguard.metrics.corrupted_mask: hole, or "
             "|D - D_gt| > max(5 cm, 5 % D_gt)) over pixels with clean depth in [0.17, 10] m, native "
-            "resolution, every 2nd pixel"
+            f"resolution, every {pixel_stride}th pixel in each direction"
         ),
     }
 

@@ -118,6 +118,7 @@ def measure(
         cpu0["bench+router"] = _cpu_seconds(os.getpid())
         w0 = time.monotonic()
         wall0_ns = time.time_ns()
+        load0 = round(os.getloadavg()[0], 2)
         task = progress.add_task(f"{rate_hz:g} Hz measuring", total=duration_s)
         while (el := time.monotonic() - w0) < duration_s:
             take()
@@ -164,6 +165,8 @@ def measure(
         "reliability_skipped": skipped1 - skipped0,
         "source_late_frames": late1 - late0,
         "source_achieved_hz": round(published_rate, 2),
+        "costmap_rate_hz": round(len(got_seqs) / (wall + 1e-9), 2),
+        "load_average_1min_before_after": [load0, round(os.getloadavg()[0], 2)],
         "end_to_end_ms": _pct([r[1] for r in in_window]),
         "stages_ms": {k: _pct(v) for k, v in sorted(stages.items())},
         "cpu_share": {n: round((cpu1[n] - cpu0[n]) / wall, 3) for n in cpu1},
@@ -249,6 +252,7 @@ def run_pipeline_bench(
             report["ramp"] = ramp
     sustained = [s["rate_hz"] for s in [report["main"], *report["ramp"]] if s["sustained"]]
     report["highest_sustained_rate_hz"] = max(sustained) if sustained else None
+    report["highest_costmap_rate_hz"] = max(s["costmap_rate_hz"] for s in [report["main"], *report["ramp"]])
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     _print(report, console)
@@ -269,7 +273,7 @@ def _fmt(v: Any) -> str:
 
 
 def _print(report: dict[str, Any], console: Console) -> None:
-    table = Table(title="glareguard pipeline (all services on this host)")
+    table = Table(title="glareguard pipeline (all services on this host; latency in ms)")
     for col in (
         "rate Hz",
         "window s",
@@ -288,6 +292,7 @@ def _print(report: dict[str, Any], console: Console) -> None:
             _fmt(step["window_s"]),
             _fmt(step["frames_published"]),
             _fmt(step["costmaps_received"]),
+            _fmt(step["costmap_rate_hz"]),
             _fmt(step["dropped"]),
             _fmt(e["p50"]),
             _fmt(e["p99"]),
@@ -300,7 +305,7 @@ def _print(report: dict[str, Any], console: Console) -> None:
     cpu.add_column("process")
     cpu.add_column("share", justify="right")
     for name, share in report["main"]["cpu_share"].items():
-        cpu.add_row(name, _fmt(share))
+        cpu.add_row(name, f"{share:.2f}")
     console.print(cpu)
     stages = Table(title="per-stage ms at the main rate (p50 / p99)")
     stages.add_column("stage")
@@ -309,6 +314,10 @@ def _print(report: dict[str, Any], console: Console) -> None:
     for name, s in report["main"]["stages_ms"].items():
         stages.add_row(name, _fmt(s["p50"]), _fmt(s["p99"]))
     console.print(stages)
-    console.print(f"highest sustained rate: {_fmt(report['highest_sustained_rate_hz'])} Hz")
+    console.print(
+        f"highest sustained rate: {_fmt(report['highest_sustained_rate_hz'])} Hz; most costmaps/s seen: "
+        f"{_fmt(report['highest_costmap_rate_hz'])}; 1-min load average before/after the main run: "
+        f"{report['main']['load_average_1min_before_after']} on {report['host']['cpu_count']} cores"
+    )
     for k, v in report["definitions"].items():
         console.print(f"  [dim]{k}: {v}[/]")

@@ -1,0 +1,46 @@
+"""`glareguard bench pipeline` machinery on a short run (the real figures come from the 60 s default)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+from rich.console import Console
+
+from glareguard.bench.pipeline import run_pipeline_bench
+from services.reliability.model_file import DEFAULT_MODEL_PATH
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_short_bench_report_is_consistent(tmp_path: Path) -> None:
+    model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
+    if not model.is_file():
+        pytest.skip(f"the shipped model {model} is not there yet")
+    out = tmp_path / "bench.json"
+    with open(os.devnull, "w") as sink:
+        report = run_pipeline_bench(
+            out,
+            rate_hz=10.0,
+            duration_s=3.0,
+            ramp_rates=[15.0],
+            ramp_duration_s=2.0,
+            warmup_s=1.0,
+            router=None,
+            console=Console(file=sink),
+            overrides={"reliability": [f"model_path={model}"]},
+            prerender_frames=6,
+        )
+    assert json.loads(out.read_text()) == report
+    main = report["main"]
+    assert main["frames_published"] == main["costmaps_received"] + main["dropped"]
+    assert 20 <= main["frames_published"] <= 40  # ~3 s at 10 Hz
+    assert main["end_to_end_ms"]["count"] >= main["costmaps_received"]
+    assert 0 < main["end_to_end_ms"]["p50"] <= main["end_to_end_ms"]["p99"] <= main["end_to_end_ms"]["max"]
+    assert set(main["cpu_share"]) == {"monitor", "fusion", "reliability", "source", "bench+router"}
+    assert main["cpu_share"]["reliability"] > 0
+    assert {"reliability.infer", "fusion.update"} <= set(main["stages_ms"])
+    assert report["ramp"] and report["ramp"][0]["rate_hz"] == 15.0
+    assert report["highest_costmap_rate_hz"] > 0

@@ -179,6 +179,14 @@ def _report(
             "bytes_per_s": edge.get("bytes_per_s"),
         },
         "robot": {"seq": robot.get("seq"), "latency_ms": robot.get("latency_ms")},
+        # Numbers missing at the edge but not on the robot's own subscriber were lost between the hosts;
+        # the rest were never published (a busy service skipped the frame; see service_counters).
+        # The two watchers start within a second of each other, so this is an estimate.
+        "missing_between_hosts_estimate": (
+            None
+            if robot.get("seq") is None or seq.get("missing") is None
+            else int(seq["missing"]) - int(robot["seq"].get("missing", 0))
+        ),
         "rss": rss,
         "rss_series": rss_series,
         "service_counters": counters,

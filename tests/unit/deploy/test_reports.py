@@ -74,7 +74,11 @@ def test_soak_report_growth_and_checks() -> None:
         "no_process_exited": True,
     }
     series[-1]["rss"]["fusion"] = 106 * mb
-    bad = _report(SoakOptions(), series, {"seq": {"missing": 3}}, {}, {}, {"reliability": -9})
+    assert rep["missing_between_hosts_estimate"] is None  # no robot-side watcher figures
+    bad = _report(
+        SoakOptions(), series, {"seq": {"missing": 3}}, {"seq": {"missing": 1}}, {}, {"reliability": -9}
+    )
+    assert bad["missing_between_hosts_estimate"] == 2  # 1 never published, 2 lost between the hosts
     assert bad["checks"] == {
         "zero_seq_gaps_at_edge": False,
         "rss_growth_under_limit": False,

@@ -129,13 +129,16 @@ class RgbdFrame(_Message):
         rgb: npt.NDArray[np.uint8] | None = None,
     ) -> RgbdFrame:
         """Quantise float32 metres to uint16 at ``intrinsics.depth_scale`` (values past 65535 units -> 0)."""
-        units = np.rint(np.asarray(depth_m, dtype=np.float64) * intrinsics.depth_scale)
-        units[~np.isfinite(units) | (units < 0) | (units > 65535)] = 0
+        with np.errstate(over="ignore", invalid="ignore"):  # huge values overflow to inf: dropped below
+            scaled = np.asarray(depth_m, dtype=np.float32) * np.float32(intrinsics.depth_scale)
+        # NaN compares false, so it lands in the 0 (no measurement) branch with negatives and overflow
+        keep = (scaled >= 0) & (scaled <= 65535)
+        units = np.where(keep, scaled + np.float32(0.5), np.float32(0)).astype(np.uint16)  # round half up
         return cls(
             header=header,
             camera=CameraInfo.from_intrinsics(intrinsics),
             depth_scale=intrinsics.depth_scale,
-            depth=units.astype(np.uint16),
+            depth=units,
             rgb=rgb,
             T_world_camera=np.asarray(T_world_camera, dtype=np.float64),
         )

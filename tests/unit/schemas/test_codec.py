@@ -236,3 +236,14 @@ def test_extra_fields_and_bad_robot_id_are_refused() -> None:
     body["header"]["robot_id"] = "a/b"
     with pytest.raises(SchemaError, match="robot_id"):
         decode(_pack(body), Costmap)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=48, max_size=48))
+def test_depth_quantisation_to_uint16(values: list[float]) -> None:
+    d = np.array(values, dtype=np.float32).reshape(6, 8)
+    got = RgbdFrame.from_metres(header(), K, d, np.eye(4)).depth_m()
+    with np.errstate(invalid="ignore", over="ignore"):
+        ok = np.isfinite(d) & (d >= 0) & (d * 1000 <= 65535)
+    assert np.all(got[~ok] == 0)  # NaN, inf, negative and beyond 65.535 m: no measurement
+    assert np.all(np.abs(got[ok] - d[ok]) <= 0.0005 + 1e-6 * np.abs(d[ok]))

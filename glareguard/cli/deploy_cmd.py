@@ -135,6 +135,7 @@ def watch_cmd(
         float | None, typer.Option(help="stop after this long (default: until SIGTERM)")
     ] = None,
     encoding: Annotated[str, typer.Option(help="full | zlib: which costmap key to follow")] = "full",
+    live: Annotated[bool, typer.Option(help="show a live table of every robot (the fleet view)")] = False,
 ) -> None:
     """Subscribe to robots' costmaps; count sequence gaps, latency, bytes/s; write stats JSON."""
     import signal
@@ -152,16 +153,43 @@ def watch_cmd(
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     # connect=[] keeps the endpoints of the config file.
     with open_transport(BusSettings(mode="client", config_file=config, connect=[])) as bus:
-        run_watch(
-            bus,
-            robot,
-            out,
-            interval_s=interval_s,
-            health_url=health_url,
-            stop=stop,
-            duration_s=duration_s,
-            encoding=enc,
-        )
+        if not live:
+            run_watch(bus, robot, out, interval_s, health_url, stop, duration_s, enc)
+            return
+        from rich.live import Live
+
+        with Live(console=console, refresh_per_second=2) as view:
+            run_watch(
+                bus, robot, out, interval_s, health_url, stop, duration_s, enc,
+                on_snapshot=lambda snap: view.update(_fleet_table(snap)),
+            )  # fmt: skip
+
+
+def _fleet_table(snapshot: dict[str, Any]) -> Table:
+    from glareguard.deploy.watch import fleet_rows
+
+    def num(v: float | None, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    table = Table(title=f"glareguard fleet ({snapshot.get('encoding')} costmaps)")
+    for col in (
+        "robot",
+        "alive",
+        "not ok",
+        "costmap age s",
+        "received",
+        "missing",
+        "p50 ms",
+        "p99 ms",
+        "slow-down",
+    ):
+        table.add_column(col)
+    for r in fleet_rows(snapshot):
+        table.add_row(
+            r["robot"], r["alive"], r["not_ok"], num(r["costmap_age_s"], ".1f"), str(r["received"]),
+            str(r["missing"]), num(r["p50_ms"], ".1f"), num(r["p99_ms"], ".1f"), str(r["slowdown"]),
+        )  # fmt: skip
+    return table
 
 
 def _encoding(text: str) -> Encoding:

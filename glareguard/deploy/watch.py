@@ -19,6 +19,7 @@ import time
 import urllib.error
 import urllib.request
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -199,8 +200,10 @@ def run_watch(
     stop: threading.Event | None = None,
     duration_s: float | None = None,
     encoding: Encoding = "full",
+    on_snapshot: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
-    """Pump until ``stop`` (or ``duration_s``), writing the snapshot to ``out`` every ``interval_s``."""
+    """Pump until ``stop`` (or ``duration_s``), writing the snapshot to ``out`` every ``interval_s``
+    (and handing it to ``on_snapshot``, e.g. a live table)."""
     stop = stop or threading.Event()
     watcher = Watcher(transport, robot_ids, encoding)
     end = None if duration_s is None else time.monotonic() + duration_s
@@ -212,7 +215,32 @@ def run_watch(
             next_write = now + interval_s
             if health_url:
                 watcher.health = fetch_health(health_url)
-            write_atomic(out, watcher.snapshot())
+            snap = watcher.snapshot()
+            write_atomic(out, snap)
+            if on_snapshot is not None:
+                on_snapshot(snap)
     snap = watcher.snapshot()
     write_atomic(out, snap)
     return snap
+
+
+def fleet_rows(snapshot: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per robot for a fleet table: services alive, their states, costmap age and rate, gaps."""
+    rows = []
+    for rid, r in sorted(snapshot.get("robots", {}).items()):
+        lat = r.get("latency_ms") or {}
+        states = r.get("states") or {}
+        rows.append(
+            {
+                "robot": rid,
+                "alive": ",".join(r.get("alive") or []) or "-",
+                "not_ok": ",".join(f"{n}:{st}" for n, st in sorted(states.items()) if st != "ok") or "-",
+                "costmap_age_s": r.get("age_s"),
+                "received": r["seq"]["received"],
+                "missing": r["seq"]["missing"],
+                "p50_ms": lat.get("p50"),
+                "p99_ms": lat.get("p99"),
+                "slowdown": (r.get("slowdown") or {}).get("active"),
+            }
+        )
+    return rows

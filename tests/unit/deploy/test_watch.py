@@ -10,7 +10,7 @@ import numpy as np
 
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.bus.service import ServiceBase
-from glareguard.deploy.watch import RobotStats, Watcher, read_stats, run_watch, write_atomic
+from glareguard.deploy.watch import RobotStats, Watcher, fleet_rows, read_stats, run_watch, write_atomic
 from schemas import codec, keys
 from schemas.messages import Costmap, Header, SlowdownTrigger
 
@@ -93,3 +93,24 @@ def test_read_stats_of_missing_or_torn_file_is_none(tmp_path: Path) -> None:
     assert read_stats(tmp_path / "torn.json") is None
     write_atomic(tmp_path / "ok.json", {"a": 1})
     assert read_stats(tmp_path / "ok.json") == {"a": 1}
+
+
+def test_fleet_rows_one_per_robot_sorted_with_problems() -> None:
+    snap = {
+        "robots": {
+            "r2": {
+                "alive": ["fusion", "source"],
+                "states": {"fusion": "fallback", "source": "ok"},
+                "age_s": 0.25,
+                "seq": {"received": 10, "missing": 2},
+                "latency_ms": {"p50": 3.0, "p99": 9.0},
+                "slowdown": {"active": True},
+            },
+            "r1": {"alive": [], "states": {}, "age_s": None, "seq": {"received": 0, "missing": 0}},
+        }
+    }
+    rows = fleet_rows(snap)
+    assert [r["robot"] for r in rows] == ["r1", "r2"]
+    assert rows[0]["alive"] == "-" and rows[0]["p50_ms"] is None and rows[0]["slowdown"] is None
+    assert rows[1]["alive"] == "fusion,source" and rows[1]["not_ok"] == "fusion:fallback"
+    assert rows[1]["missing"] == 2 and rows[1]["p99_ms"] == 9.0 and rows[1]["slowdown"] is True

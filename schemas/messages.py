@@ -185,10 +185,13 @@ class ReliabilityMap(_Message):
         bits: Literal[8, 16] = 8,
         skipped_frames: int = 0,
     ) -> ReliabilityMap:
-        """Quantise float reliability in [0, 1] (clipped, NaN -> 0) to uint8 or uint16."""
+        """Quantise float reliability in [0, 1] (clipped, NaN -> 0, rounded half up) to uint8 or uint16."""
         top = 255.0 if bits == 8 else 65535.0
-        r = np.nan_to_num(np.asarray(reliability, dtype=np.float32), nan=0.0)
-        q = np.rint(np.clip(r, 0.0, 1.0) * top).astype(np.uint8 if bits == 8 else np.uint16)
+        scaled = np.asarray(reliability, dtype=np.float32) * np.float32(top)
+        scaled += np.float32(0.5)  # round half up (np.rint is ~10x slower here)
+        np.clip(scaled, 0.0, top + 0.5, out=scaled)  # NaN stays NaN ...
+        scaled[np.isnan(scaled)] = 0.0  # ... and becomes 0 (unreliable)
+        q = scaled.astype(np.uint8 if bits == 8 else np.uint16)
         return cls(
             header=header, reliability=q, model_id=model_id, tau_r=tau_r, skipped_frames=skipped_frames
         )

@@ -36,6 +36,8 @@ PROTOCOL = (
     "touched the true geometry (glass included). Emergency stop = a lethal cell in the footprint-wide box "
     "up to 0.3 m ahead while driving forward; each transition into it counts once.",
     "PLR denominator = the distance the same robot drives on the true-geometry costmap (an ideal sensor).",
+    "RGF gate tau_R = 0.3 (the paper's fixed value) in every table; the model's own validation-chosen "
+    "tau_R is reported and gets its own Table VII row.",
     "The slow-down policy (Discussion C) is off in Tables III-IX, as in the paper; the degraded-mode table "
     "runs DRM+RGF with and without it.",
     "Table VI's oracle rows feed the fusion rules the soft target of Eq. 1 computed from the clean depth "
@@ -89,7 +91,10 @@ def run_evaluation(
     except OSError as exc:
         raise ConfigError(f"cannot create output folder {out_dir}: {exc}") from exc
     plan = build_plan(
-        profile, str(model_path), ablation_dir if ablation_dir is not None else model_path.parent
+        profile,
+        str(model_path),
+        ablation_dir if ablation_dir is not None else model_path.parent,
+        est.tau_r,
     )
     specs = plan.all_specs()
     log = out_dir / "records.jsonl"

@@ -57,6 +57,15 @@ TABLE_IV_MODELS: tuple[tuple[tuple[str, ...], str], ...] = (
 )
 
 
+def _table_vii_rows(model_tau_r: float | None) -> tuple[tuple[float, float], ...]:
+    rows = TABLE_VII_ROWS
+    if model_tau_r is not None:
+        tau = round(float(model_tau_r), 3)
+        if all(abs(tau - t) > 1e-3 for _, t in rows):
+            rows = (*rows[:-1], (0.85, tau), rows[-1])
+    return rows
+
+
 def trial_scene(i: int) -> tuple[str, int]:
     """(scene category, scene seed) of trial i of a setting: categories cycle, seeds advance."""
     return SCENES[i % len(SCENES)], i // len(SCENES)
@@ -94,9 +103,15 @@ class EvalPlan:
         return list(seen.values())
 
 
-def build_plan(profile: EvalProfile, model: str | None, models_dir: Path | None = None) -> EvalPlan:
+def build_plan(
+    profile: EvalProfile, model: str | None, models_dir: Path | None = None, model_tau_r: float | None = None
+) -> EvalPlan:
     """All specs of ``profile``; ``model`` is the DRM-Net ONNX path (None = shipped); Table IV's ablation
-    models are looked for in ``models_dir`` (see ``TABLE_IV_MODELS``)."""
+    models are looked for in ``models_dir`` (see ``TABLE_IV_MODELS``).
+
+    The RGF gate is the paper's fixed tau_R = 0.3 everywhere; ``model_tau_r`` (the model's own
+    validation-chosen tau_R) adds a Table VII row at lambda 0.85 when it differs from the listed ones.
+    """
 
     def spec(
         glare: str,
@@ -144,7 +159,7 @@ def build_plan(profile: EvalProfile, model: str | None, models_dir: Path | None 
             )
             for i in range(profile.trials_vii)
         ]
-        for lam, tau in TABLE_VII_ROWS
+        for lam, tau in _table_vii_rows(model_tau_r)
     }
     tviii = {
         (sc, m): [spec("L2", m, len(SCENES) * j + SCENES.index(sc)) for j in range(profile.trials_viii)]

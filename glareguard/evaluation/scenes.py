@@ -6,9 +6,12 @@ Discussion C: "near large mirrors, wet reflective floors, or glass facades"):
 
 ``mirror``        corridor with a 4 m glass pane 3 cm in front of a side wall and strong specular
                   reflections in it (glass_refl_t 0.1): the pane returns mirror-image depth like a mirror
-``wet_floor``     corridor whose epoxy floor is wet: gloss x 1.7 and half the specular thresholds
+``wet_floor``     corridor whose epoxy floor is wet: gloss x 2.5 and a third of the specular thresholds
 ``glass_facade``  glass lobby whose partition is nearly invisible to the IR pattern (see-through 0.95,
                   holes 0.3, strong reflections)
+
+All three also triple the rate of multipath spike blobs (wrong but valid depth), so that most *valid*
+pixels are unreliable: the degraded-mode ratio counts low-reliability pixels among the valid ones.
 """
 
 from __future__ import annotations
@@ -32,7 +35,9 @@ def build_scene(name: str, seed: int, glare: str) -> tuple[Scene, GlareProfile |
     if name not in DEGRADED_SCENES:
         raise InputError(f"unknown scene {name!r}; choose one of {', '.join(SCENES + DEGRADED_SCENES)}")
     base = make_scene(_BASE_CATEGORY[name], seed)
-    prof = glare_profile(base.category, glare)
+    prof0 = glare_profile(base.category, glare)
+    sb = prof0.spike_blobs
+    prof = replace(prof0, spike_blobs=replace(sb, rate=3.0 * sb.rate))
     if name == "mirror":
         xmin, _ymin, xmax, _ymax = base.bounds_xy_m
         x0 = xmin + 0.4 * (xmax - xmin)
@@ -43,8 +48,8 @@ def build_scene(name: str, seed: int, glare: str) -> tuple[Scene, GlareProfile |
     if name == "wet_floor":
         return base, replace(
             prof,
-            gloss=prof.gloss * 1.7,
-            spec_hole_t=prof.spec_hole_t * 0.5,
-            spec_mirror_t=prof.spec_mirror_t * 0.5,
+            gloss=prof.gloss * 2.5,
+            spec_hole_t=prof.spec_hole_t / 3.0,
+            spec_mirror_t=prof.spec_mirror_t / 3.0,
         )
     return base, replace(prof, glass_see=0.95, glass_hole=0.3, glass_refl_t=0.15)

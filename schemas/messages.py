@@ -147,7 +147,9 @@ class RgbdFrame(_Message):
         """Depth in float32 metres, (H, W), 0.0 = no measurement."""
         if self.depth.dtype == np.float32:
             return np.array(self.depth, dtype=np.float32)
-        return (self.depth.astype(np.float32) * np.float32(1.0 / self.depth_scale)).astype(np.float32)
+        out = self.depth.astype(np.float32)
+        out *= np.float32(1.0 / self.depth_scale)
+        return out
 
     def intrinsics(self) -> Intrinsics:
         c = self.camera
@@ -198,8 +200,9 @@ class ReliabilityMap(_Message):
 
     def to_float(self) -> npt.NDArray[np.float32]:
         """Reliability as float32 (H, W) in [0, 1]."""
-        top = np.float32(255.0 if self.reliability.dtype == np.uint8 else 65535.0)
-        return (self.reliability.astype(np.float32) / top).astype(np.float32)
+        out = self.reliability.astype(np.float32)
+        out *= np.float32(1.0 / (255.0 if self.reliability.dtype == np.uint8 else 65535.0))
+        return out
 
 
 class Costmap(_Message):

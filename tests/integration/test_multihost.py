@@ -342,3 +342,39 @@ def test_namespaces_are_cleaned_up_after_close(tmp_path: Path) -> None:
     assert not proc.alive()
     listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True).stdout
     assert not any(n in listed.split() for n in names)
+
+
+def test_mtls_carries_costmaps_and_refuses_a_client_without_certificate(tmp_path: Path) -> None:
+    """The --mtls option: routers exchange certificates both ways; a password alone is not enough."""
+    import numpy as np
+
+    reason = namespace_support()
+    if reason is not None:
+        pytest.skip(f"multi-host test needs network namespaces: {reason}")
+    frames = tmp_path / "frames.npz"
+    costs = np.full((4, 240, 240), 255, np.uint8)
+    costs[:, 60:180, 60:180] = 0
+    np.savez_compressed(frames, costs=costs, origin=np.zeros((4, 2)), resolution_m=np.float64(0.05))
+    with HostPair.create(tmp_path / "logs") as pair:
+        h = MultiHost(pair, tmp_path, HarnessOptions(robot_id=RID, mtls=True))
+        h.render()
+        assert (
+            json.loads(h.configs["edge-router"].read_text())["transport"]["link"]["tls"]["enable_mtls"]
+            is True
+        )
+        h.start_robot_router()
+        h.start_edge_router()
+        pair.spawn(
+            "replay",
+            pair.robot_ns,
+            [sys.executable, "-m", "glareguard", "deploy", "replay", "--config", str(h.configs[f"{RID}-fusion"]),
+             "--robot", RID, "--frames", str(frames), "--rate", "10"],
+        )  # fmt: skip
+        h.start_watchers()
+        poll(lambda: seq_of(edge_view(h)).get("received", 0) >= 5, 30.0, "costmaps at the edge over mTLS", h)
+        ca = str(h.plan.tls_dir / "ca.pem")
+        no_cert = _probe(
+            h, "open", "--connect", f"tls/{ROBOT_ADDR}:7443", "--ca", ca, "--user", "edge",
+            "--password", h.password("edge"), "--timeout-s", "2",
+        )  # fmt: skip
+        assert no_cert["opened"] is False, no_cert

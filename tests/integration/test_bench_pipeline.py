@@ -10,15 +10,12 @@ import pytest
 from rich.console import Console
 
 from glareguard.bench.pipeline import run_pipeline_bench
-from services.reliability.model_file import DEFAULT_MODEL_PATH
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-def test_short_bench_report_is_consistent(tmp_path: Path) -> None:
-    model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
-    if not model.is_file():
-        pytest.skip(f"the shipped model {model} is not there yet")
+def test_short_bench_report_is_consistent(tmp_path: Path, model_path: Path) -> None:
+    model = model_path
     out = tmp_path / "bench.json"
     with open(os.devnull, "w") as sink:
         report = run_pipeline_bench(

@@ -1,11 +1,11 @@
-"""The whole pipeline as separate processes over real Zenoh on loopback, with the real DRM-Net through
-ONNX Runtime and the monitor through real uvicorn: frames in -> costmap out; bad messages dropped;
+"""The whole pipeline as separate processes over real Zenoh on loopback, with the shipped DRM-Net (or,
+until it ships, a stand-in graph with its contract) on real ONNX Runtime and the monitor through real
+uvicorn: frames in -> costmap out; bad messages dropped;
 killing the reliability service turns /health degraded and the fusion fallback on within 3 s;
 restarting it recovers."""
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -22,7 +22,6 @@ from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.launch.supervisor import Supervisor, UpOptions
 from schemas import codec, keys
 from schemas.messages import Costmap
-from services.reliability.model_file import DEFAULT_MODEL_PATH
 from tests.integration.conftest import free_port, wait_for
 
 RID = "itest"
@@ -38,10 +37,8 @@ def _health(base: str) -> tuple[int, dict[str, Any]]:
 
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path) -> None:
-    model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
-    if not model.is_file():
-        pytest.skip(f"the shipped model {model} is not there yet")
+def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path, model_path: Path) -> None:
+    model = model_path
     router = f"tcp/127.0.0.1:{free_port()}"
     port = free_port()
     base = f"http://127.0.0.1:{port}"
@@ -141,10 +138,8 @@ def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path) -> No
 
 @pytest.mark.slow
 @pytest.mark.timeout(180)
-def test_glareguard_up_ends_cleanly_on_ctrl_c(tmp_path: Path) -> None:
-    model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
-    if not model.is_file():
-        pytest.skip(f"the shipped model {model} is not there yet")
+def test_glareguard_up_ends_cleanly_on_ctrl_c(tmp_path: Path, model_path: Path) -> None:
+    model = model_path
     router_port, port = free_port(), free_port()
     cmd = [
         sys.executable,

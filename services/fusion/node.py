@@ -202,6 +202,9 @@ class FusionNode:
                 del self._pending_frames[seq]
                 self.base.count("frames_unjoined")
         self._publish_slowdown(now)
+        # samples the newest-wins buffers overwrote before this loop read them (fusion behind)
+        self.base.counters["frames_overwritten"] = self._frames.overwritten
+        self.base.counters["maps_overwritten"] = self._maps.overwritten
         self.base.heartbeat()
         return published
 

@@ -83,9 +83,9 @@ class EvalPlan:
     degraded: dict[tuple[str, bool], list[TrialSpec]]
 
     def all_specs(self) -> list[TrialSpec]:
-        """Deduplicated specs, interleaved by trial index across settings (trial 0 of every setting, then
-        trial 1, ...) with Table V first, so a run cut short by a deadline leaves every setting with
-        about the same number of trials."""
+        """Deduplicated specs: Table V first, then the other tables; within each block interleaved by
+        trial index across settings (trial 0 of every setting, then trial 1, ...), so a run cut short by
+        a deadline leaves every setting of a block with about the same number of trials."""
         seen: dict[str, TrialSpec] = {}
         groups: list[dict[object, list[TrialSpec]]] = [
             self.table_v,  # type: ignore[list-item]
@@ -95,11 +95,16 @@ class EvalPlan:
             self.table_iv,  # type: ignore[list-item]
             self.degraded,  # type: ignore[list-item]
         ]
-        for g in groups:
-            for specs in g.values():
-                for s in specs:
-                    if s.key not in seen or (s.keep_maps and not seen[s.key].keep_maps):
-                        seen[s.key] = s
+        for block in (groups[:1], groups[1:]):
+            longest = max((len(v) for g in block for v in g.values()), default=0)
+            for i in range(longest):
+                for g in block:
+                    for specs in g.values():
+                        if i >= len(specs):
+                            continue
+                        s = specs[i]
+                        if s.key not in seen or (s.keep_maps and not seen[s.key].keep_maps):
+                            seen[s.key] = s
         return list(seen.values())
 
 

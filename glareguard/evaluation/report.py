@@ -134,7 +134,10 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         "## Table III — Accepted depth-evidence corruption",
         "",
         "Evidence streams of the DRM+RGF trials of Table V: raw = every valid D435 pixel; DRM-filtered = the "
-        "pixels the RGF gate accepted (`engine.last_accepted_depth_m`).",
+        "pixels the RGF gate accepted (`engine.last_accepted_depth_m`). With `glareguard.metrics`' definitions a "
+        "gated pixel has no accepted depth and so counts as a hole: gating trades spikes for holes, and the "
+        "DRM-filtered hole rate cannot fall below the raw one. The paper's DRM-filtered hole rate does fall "
+        "(45.2 -> 5.4 % at L2), so its definition of a hole in accepted evidence must differ; it is not stated.",
         "",
         "| Glare level | Evidence stream | Hole Rate (%) ↓ | Spike Rate (%) ↓ | RMSE (m) ↓ |",
         "|---|---|---|---|---|",

@@ -159,7 +159,9 @@ def corrupt(
             off = 0.0
             k = spike_map[v, u]
             if k >= 0:
-                off = spike_offset(spike_values[k], glossy, b, fb / zs, params[P.P_SPIKE_EXP])
+                off = spike_offset(
+                    spike_values[k], glossy, b, fb / zs, params[P.P_SPIKE_EXP], params[P.P_GLOSSY_GAIN]
+                )
                 if c == 0:
                     c = 12
             # 6. Base noise and quantisation, then the valid range.

@@ -6,7 +6,7 @@ one log-normal offset per blob, sign positive with probability ``p_positive``). 
 depth too SHORT: a floor pixel shortened below ~2/3 of its range lifts its 3-D point into the obstacle
 height band [0.1, 2.0] m for a camera 0.3 m high, which is how phantom obstacles form. A negative
 offset makes it too long and pushes the point below the floor (or out of range: a hole).
-Multipath is stronger on glossy floors, so the offset there is amplified by ``glossy_gain``.
+Mismatches are more frequent and larger on glossy floors (``glossy_gain`` on too-short offsets).
 """
 
 from __future__ import annotations
@@ -16,13 +16,15 @@ from numba import njit
 
 @njit(cache=True, fastmath=True, inline="always")
 def spike_offset(
-    blob_value: float, glossy: float, within: float, disparity_px: float, exponent: float
+    blob_value: float, glossy: float, within: float, disparity_px: float, exponent: float, glossy_gain: float
 ) -> float:
     """Disparity offset (px) of a pixel inside a spike blob; ``within`` in [0, 1] adds a gentle ramp.
 
     The offset scales as ``(d / 10 px) ** exponent``: 0 is a constant disparity error (depth error
     growing with z^2, wrong-dot matches), 1 a constant *relative* depth error (a matching window
-    biased by a fraction of the disparity, as on slanted or partly specular patches)."""
-    gain = 1.3 if glossy > 0.5 else 1.0
+    biased by a fraction of the disparity, as on slanted or partly specular patches). On glossy floors
+    the matcher also pairs dots with the mirror images of nearer objects, so *positive* offsets (too
+    short) are amplified by ``glossy_gain`` there: the source of phantom obstacles."""
+    gain = glossy_gain if (glossy > 0.5 and blob_value > 0.0) else 1.0
     scale = (disparity_px / 10.0) ** exponent if exponent != 0.0 else 1.0
     return blob_value * gain * (0.8 + 0.4 * within) * scale

@@ -33,8 +33,9 @@ GLARE_LEVELS: tuple[str, ...] = ("L0", "L1", "L2")
     P_SUN_SIGMA,
     P_FAR,
     P_SPIKE_EXP,
+    P_GLOSSY_GAIN,
     N_PARAMS,
-) = range(16)
+) = range(17)
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,7 @@ class GlareProfile:
     sun_hole_t: float = 9.0
     speckle_p: float = 0.0
     sun_sigma: float = 1.0
+    glossy_gain: float = 1.3  # too-short offsets on glossy floors are this much larger (multipath.py)
     spike_exponent: float = 0.0  # spike offset ~ (disparity / 10 px) ** exponent (multipath.py)
     # Image-space artifact processes (multipath.py, holes.py).
     spike_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05, value_scale=2.0))
@@ -79,11 +81,13 @@ class GlareProfile:
         a[P_SUN_HOLE], a[P_SPECKLE], a[P_SUN_SIGMA] = self.sun_hole_t, self.speckle_p, self.sun_sigma
         a[P_FAR] = self.far_p
         a[P_SPIKE_EXP] = self.spike_exponent
+        a[P_GLOSSY_GAIN] = self.glossy_gain
         return a
 
 
 _BASE: dict[str, GlareProfile] = {
     "L0": GlareProfile(
+        glossy_gain=1.0,
         subpixel=0.03,
         far_p=0.08,
         dark_p=0.01,
@@ -104,6 +108,7 @@ _BASE: dict[str, GlareProfile] = {
         hole_blobs=BlobParams(rate=0.05, mean_life=8.0, r_min_px=2.0, r_max_px=40.0),
     ),
     "L1": GlareProfile(
+        glossy_gain=1.5,
         led=1.0,
         window=0.7,
         sun=0.8,
@@ -134,6 +139,7 @@ _BASE: dict[str, GlareProfile] = {
         hole_blobs=BlobParams(rate=4.0, mean_life=9.0, r_min_px=12.0, alpha=1.8),
     ),
     "L2": GlareProfile(
+        glossy_gain=3.0,
         led=1.3,
         window=1.0,
         sun=1.6,
@@ -144,8 +150,8 @@ _BASE: dict[str, GlareProfile] = {
         dark_p=0.3,
         graze_cos=0.16,
         spec_hole_t=0.4,
-        spec_mirror_t=0.3,
-        glass_see=0.08,
+        spec_mirror_t=0.37,
+        glass_see=0.05,
         glass_hole=0.35,
         glass_refl_t=4.0,
         sun_hole_t=0.25,
@@ -157,7 +163,7 @@ _BASE: dict[str, GlareProfile] = {
             mean_life=10.0,
             r_min_px=14.0,
             alpha=1.8,
-            p_positive=0.75,
+            p_positive=0.85,
             value_scale=1.5,
             value_sigma=1.0,
         ),

@@ -41,9 +41,11 @@ def test_positive_offset_shortens_depth() -> None:
 
 
 def test_spike_offset_exponent() -> None:
-    assert spike_offset(1.0, 0.0, 0.5, 40.0, 0.0) == pytest.approx(1.0)
-    assert spike_offset(1.0, 0.0, 0.5, 40.0, 1.0) == pytest.approx(4.0)
-    assert spike_offset(1.0, 1.0, 0.5, 10.0, 1.0) == pytest.approx(1.3)  # glossy floors: stronger multipath
+    assert spike_offset(1.0, 0.0, 0.5, 40.0, 0.0, 2.0) == pytest.approx(1.0)
+    assert spike_offset(1.0, 0.0, 0.5, 40.0, 1.0, 2.0) == pytest.approx(4.0)
+    # Glossy floors: too-short offsets are amplified, too-long ones are not.
+    assert spike_offset(1.0, 1.0, 0.5, 10.0, 1.0, 2.0) == pytest.approx(2.0)
+    assert spike_offset(-1.0, 1.0, 0.5, 10.0, 1.0, 2.0) == pytest.approx(-1.0)
 
 
 def test_glass_return_modes() -> None:

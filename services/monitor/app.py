@@ -9,7 +9,7 @@ from __future__ import annotations
 import asyncio
 import json
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from typing import Any
 
 from fastapi import FastAPI, Query, Request
@@ -42,7 +42,8 @@ def _event(state: MonitorState) -> dict[str, Any]:
     }
 
 
-def create_app(state: MonitorState) -> FastAPI:
+def create_app(state: MonitorState, stopping: Callable[[], bool] | None = None) -> FastAPI:
+    """The API over ``state``; open event streams end once ``stopping()`` is true (clean shutdown)."""
     app = FastAPI(
         title="glareguard monitor",
         version="1",
@@ -111,7 +112,7 @@ def create_app(state: MonitorState) -> FastAPI:
         async def stream() -> AsyncIterator[str]:
             sent = 0
             while limit == 0 or sent < limit:
-                if await request.is_disconnected():
+                if await request.is_disconnected() or (stopping is not None and stopping()):
                     break
                 yield f"event: status\ndata: {json.dumps(_event(state))}\n\n"
                 sent += 1

@@ -79,14 +79,20 @@ class MonitorNode:
 
         from services.monitor.app import create_app
 
+        server: uvicorn.Server | None = None
+
+        def stopping() -> bool:  # set by us (stop) or by uvicorn's own SIGINT/SIGTERM handler
+            return stop.is_set() or (server is not None and server.should_exit)
+
         server = uvicorn.Server(
             uvicorn.Config(
-                create_app(self.state),
+                create_app(self.state, stopping),
                 host=self.settings.host,
                 port=self.settings.port,
                 log_level="warning",
                 access_log=False,
                 lifespan="off",
+                timeout_graceful_shutdown=1,  # an open /events stream must not hold the exit
             )
         )
         pump = threading.Thread(target=self.pump_until, args=(stop,), name="monitor-pump", daemon=True)

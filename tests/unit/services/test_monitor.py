@@ -165,3 +165,11 @@ def test_stale_heartbeat_is_unhealthy(rig: Any) -> None:
     health = node.state.health(now=later)
     assert health["status"] == "degraded"
     assert all(any("heartbeat stale" in p for p in e["problems"]) for e in health["services"].values())
+
+
+def test_event_stream_ends_when_the_server_stops(rig: Any) -> None:
+    node, _, _ = rig
+    calls = iter([False, False, True])
+    app = create_app(node.state, stopping=lambda: next(calls))
+    events = get(app, "/events")  # no limit: only the stop ends it
+    assert events.text.count("event: status\n") == 2

@@ -122,11 +122,11 @@ def run_soak(work: Path, opts: SoakOptions, progress: Callable[[float, str], Non
             time.sleep(0.5)  # sampling cadence of the soak loop
         rss_series.append({"t_s": round(time.monotonic() - t0, 1), "rss": _rss(h)})
         health = h.edge().get("health") or {}
+        exited = h.exited()  # before stopping the soak's own watchers, which would count as exits
         watcher.stop()
         robot_watcher.stop()
         edge = (_stats(soak_stats) or {}).get("robots", {}).get(rid, {})
         robot = (_stats(robot_stats) or {}).get("robots", {}).get(rid, {})
-        exited = h.exited()
     return _report(opts, rss_series, edge, robot, health, exited)
 
 

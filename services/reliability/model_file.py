@@ -14,9 +14,11 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+import glareguard
 from glareguard.errors import ModelError
 
-DEFAULT_MODEL_PATH = Path(__file__).resolve().parents[2] / "glareguard" / "models" / "drm_net.onnx"
+# The shipped model is package data of glareguard (pyproject: models/*.onnx, *.json, *.md).
+DEFAULT_MODEL_PATH = Path(glareguard.__file__).resolve().parent / "models" / "drm_net.onnx"
 INPUT_NAME = "input"
 OUTPUT_NAME = "reliability"
 

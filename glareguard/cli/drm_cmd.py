@@ -178,8 +178,8 @@ def eval_cmd(
     """AUPRC and F1 of 1 - R for corrupted pixels on held-out simulated sequences."""
     from rich.progress import Progress
 
+    from glareguard.training.cache import read_splits
     from glareguard.training.evaluate import evaluate_sequences
-    from glareguard.training.train import read_splits
     from services.reliability.estimator import ReliabilityEstimator
 
     names = read_splits(corpus)[split]

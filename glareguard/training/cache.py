@@ -222,3 +222,18 @@ def list_sequences(corpus: Path, names: Sequence[str]) -> list[Path]:
             raise RecordingError(f"sequence {n!r} listed in splits.json is not a folder of {corpus}")
         out.append(p)
     return out
+
+
+def read_splits(corpus: Path) -> dict[str, list[str]]:
+    """``splits.json`` of a corpus: lists of sequence folder names for train / val / test."""
+    path = corpus / "splits.json"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise RecordingError(f"corpus {corpus} has no readable splits.json: {exc}") from exc
+    if "val" not in data and "validation" in data:
+        data["val"] = data["validation"]
+    for key in ("train", "val"):
+        if not isinstance(data.get(key), list) or not data[key]:
+            raise RecordingError(f"{path}: {key!r} must be a non-empty list of sequence names")
+    return {k: [str(x) for x in data.get(k, [])] for k in ("train", "val", "test")}

@@ -31,7 +31,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from glareguard.errors import ConfigError, RecordingError
+from glareguard.errors import ConfigError
 from glareguard.reference.multiview import MultiViewSettings
 from glareguard.training.cache import (
     CachedSequence,
@@ -40,6 +40,7 @@ from glareguard.training.cache import (
     list_sequences,
     load_sequence,
     open_cache,
+    read_splits,
 )
 from glareguard.training.model import DRMNet
 from glareguard.training.scoring import ReliabilityScores, score_reliability
@@ -78,21 +79,6 @@ class TrainSettings(BaseModel):
     model_id: str = "drm_net"
     depth_norm_m: float = 5.0
     depth_clip_m: float = 10.0
-
-
-def read_splits(corpus: Path) -> dict[str, list[str]]:
-    """``splits.json`` of a corpus: lists of sequence folder names for train / val / test."""
-    path = corpus / "splits.json"
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise RecordingError(f"corpus {corpus} has no readable splits.json: {exc}") from exc
-    if "val" not in data and "validation" in data:
-        data["val"] = data["validation"]
-    for key in ("train", "val"):
-        if not isinstance(data.get(key), list) or not data[key]:
-            raise RecordingError(f"{path}: {key!r} must be a non-empty list of sequence names")
-    return {k: [str(x) for x in data.get(k, [])] for k in ("train", "val", "test")}
 
 
 def prepare_cache(

@@ -108,7 +108,7 @@ _BASE: dict[str, GlareProfile] = {
         hole_blobs=BlobParams(rate=0.05, mean_life=8.0, r_min_px=2.0, r_max_px=40.0),
     ),
     "L1": GlareProfile(
-        glossy_gain=1.5,
+        glossy_gain=2.5,
         led=1.0,
         window=0.7,
         sun=0.8,
@@ -132,7 +132,7 @@ _BASE: dict[str, GlareProfile] = {
             mean_life=9.0,
             r_min_px=12.0,
             alpha=1.8,
-            p_positive=0.75,
+            p_positive=0.85,
             value_scale=0.8,
             value_sigma=0.9,
         ),

@@ -171,8 +171,10 @@ _BASE: dict[str, GlareProfile] = {
     ),
 }
 
-# Per-scene adjustments: each category's dominant failure mode (paper IV.B) adds its own artifacts, so
-# the generic blob processes are scaled down where the scene-specific ones already cover the budget.
+# Per-scene adjustments at L0 only: the three room shapes have different depth distributions (deep
+# lobby, long corridor, small room), and at L0 the base noise and far-range dropout dominate the error
+# budget. At L1/L2 every scene uses the same parameters; each category's dominant failure mode
+# (multipath / glass / sun, paper IV.B) comes from its geometry, materials and lighting.
 _SCENE_TWEAKS: dict[tuple[str, str], dict[str, object]] = {
     # The lobby is deep (10-13 m): its far wall dominates the base-noise RMSE.
     ("glass", "L0"): {"subpixel": 0.025, "far_p": 0.06},

@@ -172,6 +172,13 @@ def shade(
     lum_sum = 0.0
     height, width = depth_gt.shape
     gamma_lut = (np.arange(4096) / 1023.0) ** (1.0 / 2.2)
+    bh, bw = (height + 1) // 2, (width + 1) // 2
+    blk_m = np.full((bh, bw), -9, np.int64)
+    blk_z = np.zeros((bh, bw))
+    blk_n = np.zeros((bh, bw, 3))
+    blk_diff = np.zeros((bh, bw))
+    blk_spec = np.zeros((bh, bw))
+    blk_sun = np.zeros((bh, bw))
     sx, sy, sz = sun_dir[0], sun_dir[1], sun_dir[2]
     for v in range(height):
         for u in range(width):
@@ -197,17 +204,34 @@ def shade(
                     shin = table[m, M.SHININESS]
                     dot = rdx * nx + rdy * ny + rdz * nz
                     rx, ry, rz = rdx - 2 * dot * nx, rdy - 2 * dot * ny, rdz - 2 * dot * nz
-                    diff, spec = _lights(
-                        px, py, pz, nx, ny, nz, rx, ry, rz, ks, shin, lights, led, windows, win
-                    )
-                    if sun > 0.0:
-                        nds = nx * sx + ny * sy + nz * sz
-                        if nds > 0.0 and _through_window(px, py, pz, sx, sy, sz, windows):
-                            sun_val = sun * nds
-                            diff += sun_val
-                            rds = rx * sx + ry * sy + rz * sz
-                            if rds > 0.0:
-                                spec += ks * sun * rds ** (shin * 0.5) * 4.0
+                    # Lighting is smooth: a pixel reuses the lighting of its 2x2 block's anchor (top-left)
+                    # when it lies on the same surface; edges and anchors are computed exactly.
+                    bi, bj = v >> 1, u >> 1
+                    zo = depth_opaque[v, u]
+                    if (
+                        ((v | u) & 1) == 1
+                        and blk_m[bi, bj] == m
+                        and abs(zo - blk_z[bi, bj]) < 0.03 * zo
+                        and nx * blk_n[bi, bj, 0] + ny * blk_n[bi, bj, 1] + nz * blk_n[bi, bj, 2] > 0.995
+                    ):
+                        diff, spec, sun_val = blk_diff[bi, bj], blk_spec[bi, bj], blk_sun[bi, bj]
+                    else:
+                        diff, spec = _lights(
+                            px, py, pz, nx, ny, nz, rx, ry, rz, ks, shin, lights, led, windows, win
+                        )
+                        if sun > 0.0:
+                            nds = nx * sx + ny * sy + nz * sz
+                            if nds > 0.0 and _through_window(px, py, pz, sx, sy, sz, windows):
+                                sun_val = sun * nds
+                                diff += sun_val
+                                rds = rx * sx + ry * sy + rz * sz
+                                if rds > 0.0:
+                                    spec += ks * sun * rds ** (shin * 0.5) * 4.0
+                        if ((v | u) & 1) == 0:
+                            blk_m[bi, bj] = m
+                            blk_z[bi, bj] = zo
+                            blk_n[bi, bj, 0], blk_n[bi, bj, 1], blk_n[bi, bj, 2] = nx, ny, nz
+                            blk_diff[bi, bj], blk_spec[bi, bj], blk_sun[bi, bj] = diff, spec, sun_val
                     cr = ar * (ambient + diff) + spec
                     cg = ag * (ambient + diff) + spec
                     cb = ab * (ambient + diff) * (0.97 if sun_val > 0.0 else 1.0) + spec

@@ -112,6 +112,9 @@ class _Oracle:
     def observe(self, pose: object) -> CostmapView:
         return self.view
 
+    def clear_costmap(self) -> None:
+        return None
+
 
 def run_spec(spec: TrialSpec) -> dict[str, Any]:
     """Run one trial; returns a JSON-friendly record (see ``glareguard.evaluation.tables``)."""
@@ -138,6 +141,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
     fs = fusion_settings_for(spec, nav)
     fs, centre = scene_fusion_settings(fs, scene)
     engine = make_engine(spec, fs, intr)
+    map_engine = make_engine(spec, fs, intr) if nav.recovery.clear_on_plan_failure else None
     oracle = CostmapEngine(fs, intr, "validity_gating")
     uses_r = spec.method.partition(":")[0] in RELIABILITY_METHODS
     oracle_r = uses_r and spec.model == ORACLE_MODEL
@@ -154,11 +158,12 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         sim_seed,
         profile=profile,
         oracle_reliability=oracle_r,
+        map_engine=map_engine,
     )
     p: Perception = perception
     res = run_trial(scene.collides, sg.start, sg.goal_xy_m, p, nav, sg.optimal_length_m)
 
-    snap, osnap = perception.last, perception.last_oracle
+    snap, osnap = perception.last_map, perception.last_oracle
     assert snap is not None and osnap is not None
     ref_occ, ref_origin = scene.reference_occupancy(
         resolution_m=fs.grid.resolution_m, z_band_m=(fs.band.z_min_m, fs.band.z_max_m)
@@ -191,6 +196,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         "stops": res.stops,
         "replans": res.replans,
         "plan_failures": res.plan_failures,
+        "clears": res.clears,
         "degraded_time_s": res.degraded_time_s,
         "pause_time_s": res.pause_time_s,
         "frames": len(perception.t_fusion_s),

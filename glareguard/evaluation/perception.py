@@ -5,6 +5,9 @@ estimator when the method needs it, updates the method's engine, and feeds the c
 a second engine whose observed cells form the evaluation region. It also keeps the per-frame
 accepted-evidence statistics of Table III and a pixel sample of (1 - R, corrupted) for AUPRC / F1.
 
+With the Nav2 clear-costmap recovery the navigation engine can be reset mid-trial, so a second,
+never-cleared copy of the method's engine (``map_engine``) is what the costmap metrics score.
+
 The engines' window covers the whole scene and stays centred on it (``robot_xy_m`` = scene centre):
 navigation then plans on a global map and FOR / FSR are scored on every cell the trajectory saw.
 """
@@ -89,9 +92,12 @@ class SimPerception:
         profile: GlareProfile | None = None,
         sample_every: int = 64,
         oracle_reliability: bool = False,
+        map_engine: CostmapEngine | None = None,
     ) -> None:
         self.sim = Simulator(scene, glare, intrinsics=intrinsics, seed=seed, profile=profile)
         self.engine = engine
+        self.map_engine = map_engine
+        self.clears = 0
         self.oracle = oracle
         self.centre = centre_xy_m
         self.estimator = estimator
@@ -108,6 +114,7 @@ class SimPerception:
         self.t_fusion_s: list[float] = []
         self.last: CostmapSnapshot | None = None
         self.last_oracle: CostmapSnapshot | None = None
+        self.last_map: CostmapSnapshot | None = None
 
     def observe(self, pose: Pose2D) -> CostmapView:
         """Render at ``pose``, update both engines, return the method's costmap."""
@@ -128,6 +135,12 @@ class SimPerception:
         self.t_fusion_s.append(time.perf_counter() - t0)
         self.last_oracle = self.oracle.update(f.depth_gt_m, T, None, robot_xy_m=self.centre)
         self.last = snap
+        # The mapping copy is never cleared by navigation recoveries: it is what FOR / FSR score.
+        self.last_map = (
+            snap
+            if self.map_engine is None
+            else self.map_engine.update(f.depth_m, T, rel, robot_xy_m=self.centre)
+        )
         s = self.engine.settings.sensor
         raw = np.where(
             (f.depth_m >= s.range_min_m) & (f.depth_m <= s.range_max_m), f.depth_m, np.float32(0.0)
@@ -139,6 +152,14 @@ class SimPerception:
             snap.origin_xy_m, snap.resolution_m, (int(snap.costs.shape[0]), int(snap.costs.shape[1]))
         )
         return CostmapView(snap.costs, frame, snap.degraded)
+
+    def clear_costmap(self) -> None:
+        """Nav2 ClearEntireCostmap on the navigation engine (the mapping copy keeps its map)."""
+        if self.map_engine is None:
+            # Keep the map that is scored: split it off before the first clear.
+            raise RuntimeError("clear_costmap needs a map_engine (the never-cleared copy) to score")
+        self.engine.reset()
+        self.clears += 1
 
     def _sample(self, rel: F32, depth_m: F32, depth_gt_m: F32) -> None:
         # A sparse random pixel sample keeps AUPRC inputs small; label = corrupted per Table III's rules.

@@ -31,6 +31,7 @@ def as_trial(rec: Record) -> TrialResult:
         stops=rec["stops"],
         replans=rec["replans"],
         plan_failures=rec["plan_failures"],
+        clears=rec.get("clears", 0),
         degraded_time_s=rec["degraded_time_s"],
         pause_time_s=rec["pause_time_s"],
         trajectory=np.zeros((0, 3)),
@@ -56,6 +57,7 @@ def summarize(recs: Sequence[Record]) -> dict[str, Any]:
         "trials": len(recs),
         "time_to_goal_s": _nanmean([t.time_s for t in done]),
         "plr": _nanmean([nav.path_length_ratio(t) for t in done]),
+        "clears_per_trial": _nanmean([float(r.get("clears", 0)) for r in recs]),
     }
 
 

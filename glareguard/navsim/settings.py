@@ -50,6 +50,16 @@ class SafetySettings(_Section):
     stop_distance_m: float = Field(0.3, ge=0.0)
 
 
+class RecoverySettings(_Section):
+    """Nav2's first recovery when planning fails: clear the costmap (ClearEntireCostmap), then replan.
+
+    At most once every ``min_interval_s``; between clears the robot spins in place to re-observe.
+    """
+
+    clear_on_plan_failure: bool = True
+    min_interval_s: float = Field(5.0, ge=0.0)
+
+
 class SlowdownSettings(_Section):
     """Discussion C policy on the fusion service's slow-down trigger.
 
@@ -74,6 +84,7 @@ class NavSettings(_Section):
     planner: PlannerSettings = PlannerSettings()
     controller: ControllerSettings = ControllerSettings()
     safety: SafetySettings = SafetySettings()
+    recovery: RecoverySettings = RecoverySettings()
     slowdown: SlowdownSettings = SlowdownSettings()
 
     @model_validator(mode="after")

@@ -6,8 +6,9 @@ Each step of ``dt_s``:
    returns its inflated costmap and the fusion service's slow-down trigger;
 2. goal reached (within the goal tolerance) ends the trial as a success;
 3. the planner runs when there is no path, when the path ahead crosses a cell with cost >= 253, after an
-   emergency stop, and every ``replan_period_s`` (Nav2's 1 Hz replanning); when no path exists the robot
-   spins in place to re-observe (Nav2's spin recovery);
+   emergency stop, and every ``replan_period_s`` (Nav2's 1 Hz replanning); when no path exists the
+   costmap is cleared (Nav2's ClearEntireCostmap recovery, at most every ``min_interval_s``) and the
+   robot spins in place to re-observe (Nav2's spin recovery);
 4. the controller follows the path; with the slow-down policy enabled the trigger caps the speed and each
    rising edge starts a pause with a heading sweep (Discussion C);
 5. the emergency stop zeroes forward speed when a lethal cell appears in the stop box ahead; each
@@ -54,6 +55,10 @@ class Perception(Protocol):
         """Render the sensor at ``pose``, update the costmap, return it."""
         ...
 
+    def clear_costmap(self) -> None:
+        """Forget the navigation costmap (Nav2 ClearEntireCostmap recovery)."""
+        ...
+
 
 @dataclass
 class TrialResult:
@@ -66,6 +71,7 @@ class TrialResult:
     stops: int
     replans: int
     plan_failures: int
+    clears: int
     degraded_time_s: float
     pause_time_s: float
     trajectory: npt.NDArray[np.float64] = field(repr=False)
@@ -107,7 +113,8 @@ def run_trial(
     pose = start
     traj: list[tuple[float, float, float]] = [(pose.x_m, pose.y_m, pose.yaw_rad)]
     t = distance = degraded_time = pause_time = 0.0
-    stops = replans = failures = 0
+    stops = replans = failures = clears = 0
+    last_clear_t = -math.inf
     path_cells: npt.NDArray[np.int64] | None = None
     path_xy: npt.NDArray[np.float64] | None = None
     path_index = 0
@@ -156,6 +163,12 @@ def run_trial(
             if cells is None:
                 failures += 1
                 path_cells = path_xy = None
+                rec = settings.recovery
+                if rec.clear_on_plan_failure and t - last_clear_t >= rec.min_interval_s - 1e-9:
+                    perception.clear_costmap()
+                    clears += 1
+                    last_clear_t = t
+                    force_replan = True
             else:
                 path_cells, path_xy, path_index = cells, frame.centres_of(cells), 0
                 path_xy[-1] = goal_xy_m if len(cells) > 1 else path_xy[-1]
@@ -219,6 +232,7 @@ def run_trial(
         stops=stops,
         replans=replans,
         plan_failures=failures,
+        clears=clears,
         degraded_time_s=degraded_time,
         pause_time_s=pause_time,
         trajectory=np.asarray(traj, dtype=np.float64),

@@ -33,6 +33,9 @@ class Static:
         self.calls += 1
         return self.view
 
+    def clear_costmap(self) -> None:
+        self.cleared = getattr(self, "cleared", 0) + 1
+
 
 START = Pose2D(0.5, 1.5, 0.0)
 GOAL = (5.5, 1.5)
@@ -76,6 +79,9 @@ def test_phantom_lethal_cell_ahead_stops_once_and_is_bypassed():
                 self.placed = True
             return CostmapView(self.costs, FRAME)
 
+        def clear_costmap(self) -> None:
+            pass
+
     res = run_trial(room_collides, START, GOAL, Phantom(), NavSettings(), 5.0)
     assert res.success
     assert res.stops == 1
@@ -86,8 +92,11 @@ def test_timeout_when_no_path_exists():
     costs = np.zeros(FRAME.shape, np.uint8)
     costs[:, 60:62] = 254  # a wall across the room in the map only
     s = NavSettings(time_limit_factor=1.5, time_limit_extra_s=0.0)
-    res = run_trial(room_collides, START, GOAL, Static(costs), s, 2.0)
+    static = Static(costs)
+    res = run_trial(room_collides, START, GOAL, static, s, 2.0)
     assert res.outcome == "timeout"
+    # Nav2's clear-costmap recovery at the first failure and then every 5 s: t = 0 only within 6 s.
+    assert res.clears == 2 and static.cleared == 2
     assert res.time_s == pytest.approx(1.5 * 2.0 / 0.5, abs=0.21)
     assert res.plan_failures >= 1
 
@@ -122,7 +131,7 @@ def test_bad_inputs():
 
 
 def _trial(outcome: str, dist: float, opt: float, stops: int, t: float = 10.0) -> TrialResult:
-    return TrialResult(outcome, t, dist, opt, stops, 1, 0, 0.0, 0.0, np.zeros((0, 3)))  # type: ignore[arg-type]
+    return TrialResult(outcome, t, dist, opt, stops, 1, 0, 0, 0.0, 0.0, np.zeros((0, 3)))  # type: ignore[arg-type]
 
 
 def test_nav_metrics_hand_computed():

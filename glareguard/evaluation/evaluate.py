@@ -35,6 +35,8 @@ PROTOCOL = (
     "Success = goal within 0.25 m, no contact, within 2.5 x the ideal time + 15 s. Collision = the footprint "
     "touched the true geometry (glass included). Emergency stop = a lethal cell in the footprint-wide box "
     "up to 0.3 m ahead while driving forward; each transition into it counts once.",
+    "When no path exists the navigation costmap is cleared (Nav2's ClearEntireCostmap recovery, at most "
+    "every 5 s) and the robot spins; costmap metrics score a second, never-cleared copy of the method's map.",
     "PLR denominator = the distance the same robot drives on the true-geometry costmap (an ideal sensor).",
     "RGF gate tau_R = 0.3 (the paper's fixed value) in every table; the model's own validation-chosen "
     "tau_R is reported and gets its own Table VII row.",

@@ -4,7 +4,9 @@ Robot namespace: robot router, source (simulator), reliability (DRM-Net, ONNX Ru
 robot-side costmap watcher. Edge namespace: edge router (dials the robot router over TLS), monitor
 (HTTP on the edge's loopback) and a costmap watcher that counts sequence gaps and polls /health.
 
-The tests run in file order on one deployment (module fixture) and each leaves it healthy:
+Two stand-alone tests first (namespace clean-up; the mTLS option: costmaps flow, a client with a
+password but no certificate is refused). Then the tests run in file order on one deployment (module
+fixture) and each leaves it healthy:
 costmaps reach the edge; the edge monitor reports the robot's services; security (no credentials,
 plain TCP to the TLS port, the monitor's credentials forging a costmap); then the faults: link down
 15 s, robot router killed and restarted, reliability service killed and restarted. Sequence gaps at
@@ -150,6 +152,60 @@ def deployment(tmp_path_factory: pytest.TempPathFactory) -> Iterator[MultiHost]:
         finally:
             REPORT["exited"] = h.exited()
             print("\nmulti-host report:\n" + json.dumps(REPORT, indent=1, default=str))
+
+
+# The stand-alone tests come first: they run before the module's deployment starts and competes for
+# the two cores.
+
+
+def test_namespaces_are_cleaned_up_after_close(tmp_path: Path) -> None:
+    reason = namespace_support()
+    if reason is not None:
+        pytest.skip(reason)
+    with HostPair.create(tmp_path / "logs") as pair:
+        names = (pair.robot_ns, pair.edge_ns)
+        proc = pair.spawn("sleeper", pair.robot_ns, [sys.executable, "-c", "import time; time.sleep(60)"])
+        listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True).stdout
+        assert all(n in listed for n in names)
+    assert not proc.alive()
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True).stdout
+    assert not any(n in listed.split() for n in names)
+
+
+def test_mtls_carries_costmaps_and_refuses_a_client_without_certificate(tmp_path: Path) -> None:
+    """The --mtls option: routers exchange certificates both ways; a password alone is not enough."""
+    import numpy as np
+
+    reason = namespace_support()
+    if reason is not None:
+        pytest.skip(f"multi-host test needs network namespaces: {reason}")
+    frames = tmp_path / "frames.npz"
+    costs = np.full((4, 240, 240), 255, np.uint8)
+    costs[:, 60:180, 60:180] = 0
+    np.savez_compressed(frames, costs=costs, origin=np.zeros((4, 2)), resolution_m=np.float64(0.05))
+    with HostPair.create(tmp_path / "logs") as pair:
+        h = MultiHost(pair, tmp_path, HarnessOptions(robot_id=RID, mtls=True))
+        h.render()
+        assert (
+            json.loads(h.configs["edge-router"].read_text())["transport"]["link"]["tls"]["enable_mtls"]
+            is True
+        )
+        h.start_robot_router()
+        h.start_edge_router()
+        pair.spawn(
+            "replay",
+            pair.robot_ns,
+            [sys.executable, "-m", "glareguard", "deploy", "replay", "--config", str(h.configs[f"{RID}-fusion"]),
+             "--robot", RID, "--frames", str(frames), "--rate", "10"],
+        )  # fmt: skip
+        h.start_watchers()
+        poll(lambda: seq_of(edge_view(h)).get("received", 0) >= 5, 60.0, "costmaps at the edge over mTLS", h)
+        ca = str(h.plan.tls_dir / "ca.pem")
+        no_cert = _probe(
+            h, "open", "--connect", f"tls/{ROBOT_ADDR}:7443", "--ca", ca, "--user", "edge",
+            "--password", h.password("edge"), "--timeout-s", "2",
+        )  # fmt: skip
+        assert no_cert["opened"] is False, no_cert
 
 
 def test_costmaps_reach_the_edge_over_tls(deployment: MultiHost) -> None:
@@ -328,53 +384,3 @@ def test_reliability_killed_fusion_falls_back_and_recovers(deployment: MultiHost
         "edge_seq_gaps": gap_delta(edge_before, edge_view(h)),
         "since_kill_s": round(time.monotonic() - t0, 2),
     }
-
-
-def test_namespaces_are_cleaned_up_after_close(tmp_path: Path) -> None:
-    reason = namespace_support()
-    if reason is not None:
-        pytest.skip(reason)
-    with HostPair.create(tmp_path / "logs") as pair:
-        names = (pair.robot_ns, pair.edge_ns)
-        proc = pair.spawn("sleeper", pair.robot_ns, [sys.executable, "-c", "import time; time.sleep(60)"])
-        listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True).stdout
-        assert all(n in listed for n in names)
-    assert not proc.alive()
-    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True).stdout
-    assert not any(n in listed.split() for n in names)
-
-
-def test_mtls_carries_costmaps_and_refuses_a_client_without_certificate(tmp_path: Path) -> None:
-    """The --mtls option: routers exchange certificates both ways; a password alone is not enough."""
-    import numpy as np
-
-    reason = namespace_support()
-    if reason is not None:
-        pytest.skip(f"multi-host test needs network namespaces: {reason}")
-    frames = tmp_path / "frames.npz"
-    costs = np.full((4, 240, 240), 255, np.uint8)
-    costs[:, 60:180, 60:180] = 0
-    np.savez_compressed(frames, costs=costs, origin=np.zeros((4, 2)), resolution_m=np.float64(0.05))
-    with HostPair.create(tmp_path / "logs") as pair:
-        h = MultiHost(pair, tmp_path, HarnessOptions(robot_id=RID, mtls=True))
-        h.render()
-        assert (
-            json.loads(h.configs["edge-router"].read_text())["transport"]["link"]["tls"]["enable_mtls"]
-            is True
-        )
-        h.start_robot_router()
-        h.start_edge_router()
-        pair.spawn(
-            "replay",
-            pair.robot_ns,
-            [sys.executable, "-m", "glareguard", "deploy", "replay", "--config", str(h.configs[f"{RID}-fusion"]),
-             "--robot", RID, "--frames", str(frames), "--rate", "10"],
-        )  # fmt: skip
-        h.start_watchers()
-        poll(lambda: seq_of(edge_view(h)).get("received", 0) >= 5, 30.0, "costmaps at the edge over mTLS", h)
-        ca = str(h.plan.tls_dir / "ca.pem")
-        no_cert = _probe(
-            h, "open", "--connect", f"tls/{ROBOT_ADDR}:7443", "--ca", ca, "--user", "edge",
-            "--password", h.password("edge"), "--timeout-s", "2",
-        )  # fmt: skip
-        assert no_cert["opened"] is False, no_cert

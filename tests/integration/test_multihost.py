@@ -13,14 +13,13 @@ plain TCP to the TLS port, the monitor's credentials forging a costmap); then th
 the edge subscriber are measured per phase and printed in the report at the end (``-s`` or ``-rA``).
 
 Skipped with the reason when namespaces cannot be made (not root, no iproute2). The model is
-``$GLAREGUARD_TEST_MODEL``, else the shipped ``glareguard/models/drm_net.onnx``, else a tiny stand-in
-graph with the same contract built with ``onnx`` (the test is about deployment, not model quality).
+``$GLAREGUARD_TEST_MODEL``, else the shipped ``glareguard/models/drm_net.onnx``, else the conftest's tiny
+stand-in graph with the same contract (the test is about deployment, not model quality).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -41,43 +40,6 @@ LEASE_MS = 3000
 OUTAGE_S = 15.0
 RATE_HZ = 10.0
 REPORT: dict[str, Any] = {}
-
-
-def _tiny_model(folder: Path) -> Path | None:
-    """A 1x1-conv + sigmoid stand-in with DRM-Net's input/output contract (no torch needed).
-
-    This test is about deployment (links, security, faults), not reliability quality, so when the
-    shipped model is not there it runs the real reliability service on this graph.
-    """
-    try:
-        import onnx
-        from onnx import TensorProto, helper
-    except ImportError:
-        return None
-    weights = helper.make_tensor("w", TensorProto.FLOAT, [1, 5, 1, 1], [0.5, 0.5, 0.5, 2.0, -4.0])
-    bias = helper.make_tensor("b", TensorProto.FLOAT, [1], [0.0])
-    graph = helper.make_graph(
-        [
-            helper.make_node("Conv", ["input", "w", "b"], ["z"]),
-            helper.make_node("Sigmoid", ["z"], ["reliability"]),
-        ],
-        "tiny_drm",
-        [helper.make_tensor_value_info("input", TensorProto.FLOAT, [1, 5, 240, 320])],
-        [helper.make_tensor_value_info("reliability", TensorProto.FLOAT, [1, 1, 240, 320])],
-        initializer=[weights, bias],
-    )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    model.ir_version = 8
-    path = folder / "tiny_drm.onnx"
-    onnx.save(model, str(path))
-    return path
-
-
-def _model(folder: Path) -> Path | None:
-    from services.reliability.model_file import DEFAULT_MODEL_PATH
-
-    model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
-    return model if model.is_file() else _tiny_model(folder)
 
 
 def poll(predicate: Any, timeout_s: float, what: str, h: MultiHost, poll_s: float = 0.1) -> float:
@@ -120,16 +82,12 @@ def gap_delta(before: dict[str, Any], after: dict[str, Any]) -> dict[str, int]:
 
 
 @pytest.fixture(scope="module")
-def deployment(tmp_path_factory: pytest.TempPathFactory) -> Iterator[MultiHost]:
+def deployment(tmp_path_factory: pytest.TempPathFactory, model_path: Path) -> Iterator[MultiHost]:
     reason = namespace_support()
     if reason is not None:
         pytest.skip(f"multi-host test needs network namespaces: {reason}")
     root = tmp_path_factory.mktemp("multihost")
-    model = _model(root)
-    if model is None:
-        pytest.skip(
-            "no model: neither glareguard/models/drm_net.onnx, $GLAREGUARD_TEST_MODEL nor onnx to build one"
-        )
+    model = model_path  # conftest: $GLAREGUARD_TEST_MODEL, the shipped model, or a tiny stand-in
     with HostPair.create(root / "logs") as pair:
         h = MultiHost(
             pair,

@@ -51,6 +51,7 @@ def test_there_is_a_unit_per_service_and_router() -> None:
         "glareguard-reliability.service",
         "glareguard-fusion.service",
         "glareguard-monitor@.service",
+        "glareguard-compactor.service",
     }
 
 
@@ -66,6 +67,9 @@ def test_units_restart_forever_and_run_glareguard(name: str) -> None:
     assert argv[0] == "/opt/glareguard/.venv/bin/glareguard"
     if "router" in name:
         assert argv[1:3] == ["router", "--config"]
+    elif "compactor" in name:
+        assert argv[1:4] == ["deploy", "compact", "--config"]
+        assert argv[4] == "${GLAREGUARD_ROOT}/zenoh/${GLAREGUARD_ROBOT_ID}-compactor.json5"
     else:
         assert argv[1] == "service" and argv[2] in SERVICES
         assert name.startswith(f"glareguard-{argv[2]}")

@@ -1,0 +1,59 @@
+"""The exact simulated corpus the shipped DRM-Net was trained on (made before ``glareguard sim corpus``).
+
+``python -m glareguard.training.sim_corpus OUT_DIR [FRAMES=40] [SEEDS=4]`` writes one TUM recording per
+(seed, scene, glare level) with the simulator of ``glareguard.sim`` (scene seed 100 + s, simulator seed
+1000 + s, trajectory seed s, 30 FPS, 0.5 m/s) and ``splits.json``: seeds 0-1 train, 2 val, 3 test, so
+every split holds every scene and glare level and no trajectory is in two splits. For new corpora use
+``glareguard sim corpus``; this module only pins how the shipped model's data was made.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from glareguard.camera import D435_848x480
+from glareguard.recording import write_recording
+from glareguard.recording.tum import RecordingFrame
+from glareguard.sim import GLARE_LEVELS, SCENES, Simulator, make_scene
+from glareguard.sim.trajectory import make_trajectory
+
+ROLES = ("train", "train", "val", "test")
+
+
+def make_corpus(out: Path, frames: int = 40, seeds: int = 4) -> dict[str, list[str]]:
+    """Write the corpus and return its splits."""
+    out.mkdir(parents=True, exist_ok=True)
+    splits: dict[str, list[str]] = {"train": [], "val": [], "test": []}
+    for seed in range(seeds):
+        for scene_name in SCENES:
+            for glare in GLARE_LEVELS:
+                name = f"{scene_name}_{glare}_s{seed}"
+                scene = make_scene(scene_name, 100 + seed)
+                sim = Simulator(scene, glare, seed=1000 + seed)
+                traj = make_trajectory(scene, frames, seed=seed)
+                recorded = []
+                for i in range(frames):
+                    x, y, yaw = traj.poses[i]
+                    f = sim.render(sim.camera_pose(x, y, yaw))
+                    recorded.append(
+                        RecordingFrame(
+                            float(traj.timestamps_s[i]), f.rgb, f.depth_m, f.depth_gt_m, f.T_world_camera
+                        )
+                    )
+                write_recording(
+                    out / name,
+                    D435_848x480,
+                    recorded,
+                    overwrite=True,
+                    info={"scene": scene_name, "glare": glare, "seed": seed},
+                )
+                splits[ROLES[seed % len(ROLES)]].append(name)
+                print(name, flush=True)
+    (out / "splits.json").write_text(json.dumps(splits, indent=2) + "\n", encoding="utf-8")
+    return splits
+
+
+if __name__ == "__main__":
+    make_corpus(Path(sys.argv[1]), *(int(a) for a in sys.argv[2:4]))

@@ -273,17 +273,9 @@ def _fmt(v: Any) -> str:
 
 
 def _print(report: dict[str, Any], console: Console) -> None:
-    table = Table(title="glareguard pipeline (all services on this host; latency in ms)")
-    for col in (
-        "rate Hz",
-        "window s",
-        "published",
-        "received",
-        "dropped",
-        "e2e p50 ms",
-        "e2e p99 ms",
-        "sustained",
-    ):
+    table = Table(title="pipeline: frames sent/got, costmaps/s, dropped, end-to-end ms, sustained")
+    # short headers: the table must fit 80 columns when the output is not a terminal
+    for col in ("Hz", "s", "sent", "got", "got/s", "drop", "p50", "p99", "ok"):
         table.add_column(col, justify="right")
     for step in [report["main"], *report["ramp"]]:
         e = step["end_to_end_ms"]

@@ -11,6 +11,7 @@ import sys
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from glareguard.errors import GlareguardError
 
@@ -47,5 +48,6 @@ def main() -> None:
     try:
         app()
     except GlareguardError as exc:
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False)
+        # Text, not markup: messages name extras like "glareguard[ros]" that markup would swallow.
+        Console(stderr=True).print(Text("error: ", style="bold red") + Text(str(exc)), highlight=False)
         sys.exit(2)

@@ -52,15 +52,38 @@ def up_cmd(
     log_dir: Annotated[
         Path | None, typer.Option(help="where service logs go (default: a temp folder)")
     ] = None,
+    foxglove: Annotated[
+        bool, typer.Option(help="also serve a Foxglove live view (ws://127.0.0.1:8765)")
+    ] = False,
+    ros: Annotated[bool, typer.Option(help="also publish to ROS 2 via rmw_zenoh (deploy/ros.yaml)")] = False,
+    source: Annotated[
+        Path | None, typer.Option(help="replay a TUM recording, rosbag2 or .mcap instead of the simulator")
+    ] = None,
 ) -> None:
     """Run source + reliability + fusion + monitor on this host (simulated corridor at L2, shipped model)."""
     import signal
 
     from rich.live import Live
 
-    from glareguard.launch.supervisor import Supervisor, UpOptions, default_config_dir
+    from glareguard.launch.supervisor import START_ORDER, Supervisor, UpOptions, default_config_dir
 
+    overrides = _parse_service_sets(set_ or [])
+    services: tuple[str, ...] = START_ORDER
+    if foxglove or ros:
+        services = (*START_ORDER, "ros")
+        overrides.setdefault("ros", [])[:0] = [
+            f"ros.enabled={str(ros).lower()}",
+            f"foxglove.enabled={str(foxglove).lower()}",
+        ]
+    if source is not None:
+        from glareguard.interop.replay import source_kind
+
+        overrides.setdefault("source", [])[:0] = [
+            f"kind={source_kind(source)}",
+            f"recording.path={source.resolve()}",
+        ]
     opts = UpOptions(
+        services=services,
         robot_id=robot_id,
         router=router,
         monitor_host=monitor_host,
@@ -69,7 +92,7 @@ def up_cmd(
         glare=glare,
         rate_hz=rate,
         config_dir=config_dir or default_config_dir(),
-        overrides=_parse_service_sets(set_ or []),
+        overrides=overrides,
         log_dir=log_dir,
     )
     stop = {"now": False}

@@ -19,7 +19,7 @@ from pydantic import BaseModel
 from glareguard.errors import ConfigError
 from glareguard.settings import load_settings
 
-SERVICES = ("source", "reliability", "fusion", "monitor")
+SERVICES = ("source", "reliability", "fusion", "monitor", "ros")
 
 
 def settings_model(name: str) -> type[BaseModel]:
@@ -39,6 +39,10 @@ def settings_model(name: str) -> type[BaseModel]:
         from services.monitor.settings import MonitorSettings
 
         return MonitorSettings
+    if name == "ros":
+        from glareguard.interop.relay import RelaySettings
+
+        return RelaySettings
     raise ConfigError(f"unknown service {name!r}; choose one of {', '.join(SERVICES)}")
 
 
@@ -98,5 +102,9 @@ def run_service(name: str, settings: Any, stop: threading.Event | None = None) -
             node = MonitorNode(settings, bus)
             log.info("monitor on http://%s:%d", settings.host, settings.port)
             node.serve(stop)
+        elif name == "ros":
+            from glareguard.interop.relay import run_relay
+
+            log.info("ros relay: %s", run_relay(settings, stop))
         else:
             raise ConfigError(f"unknown service {name!r}")

@@ -181,4 +181,13 @@ def make_provider(settings: SourceSettings) -> FrameProvider:
         return SimProvider(settings.sim, settings.rate_hz)
     if settings.kind == "recording":
         return RecordingProvider(settings.recording)
+    if settings.kind in ("bag", "mcap"):
+        from glareguard.interop.replay import BagProvider, McapReplayProvider
+
+        path = settings.recording.path
+        if path is None:
+            raise ServiceError(f"source kind {settings.kind!r} needs recording.path (a bag or .mcap file)")
+        if settings.kind == "bag":
+            return BagProvider(path, loop=settings.recording.loop)
+        return McapReplayProvider(path, robot_id=settings.robot_id)
     return RealSenseProvider(settings.realsense)

@@ -57,7 +57,7 @@ class RealSenseSettings(_Section):
 class SourceSettings(_Section):
     robot_id: str = Field(default="robot", pattern=ROBOT_ID_PATTERN)
     bus: BusSettings = Field(default_factory=BusSettings)
-    kind: Literal["sim", "recording", "realsense"] = "sim"
+    kind: Literal["sim", "recording", "realsense", "bag", "mcap"] = "sim"
     rate_hz: float = Field(
         default=30.0, gt=0, description="publishing rate for sim (recordings: see realtime)"
     )

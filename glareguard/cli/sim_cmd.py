@@ -242,7 +242,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         with prog:
             res = run_sim_bench(frames=frames, seed=seed, progress=lambda: prog.advance(task))
         table = Table(title="Simulator render + corruption, one core")
-        for col in ("resolution", "frames", "median ms", "p90 ms", "FPS"):
+        for col in ("resolution", "frames", "median ms", "p90 ms", "FPS", "CPU median ms", "CPU FPS"):
             table.add_column(col, justify="right")
         for r in res["results"]:
             table.add_row(
@@ -251,7 +251,10 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 f"{r['median_ms']:.1f}",
                 f"{r['p90_ms']:.1f}",
                 f"{r['fps']:.1f}",
+                f"{r['cpu_median_ms']:.1f}",
+                f"{r['cpu_fps']:.1f}",
             )
+        Console().print(f"load average (1 min) during the run: {res['load_average_1min']}")
         Console().print(table)
         out.write_text(json.dumps(res, indent=2))
 

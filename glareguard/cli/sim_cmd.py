@@ -209,7 +209,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         out: Path = typer.Option(
             Path("docs/img"), "--out", help="Folder for sim_L0.png, sim_L2.png, sim_levels.png."
         ),
-        seed: int = typer.Option(3, "--seed", help="Sequence seed."),
+        seed: int = typer.Option(2, "--seed", help="Sequence seed."),
         index: int = typer.Option(40, "--index", help="Frame index within the sequence."),
     ) -> None:
         """Pictures of L0 and L2 frames (RGB, measured depth, error) for the docs."""

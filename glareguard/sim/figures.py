@@ -69,7 +69,7 @@ def _quantize(path: Path) -> None:
     q.save(path, optimize=True)
 
 
-def write_doc_figures(out_dir: Path, seed: int = 3, index: int = 40) -> list[Path]:
+def write_doc_figures(out_dir: Path, seed: int = 2, index: int = 40) -> list[Path]:
     """docs/img/sim_L0.png and sim_L2.png (the three scenes at one level each), and sim_levels.png."""
     paths = []
     for level in ("L0", "L2"):

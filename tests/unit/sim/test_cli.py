@@ -136,3 +136,14 @@ def test_corpus_command(tmp_path: Path) -> None:
         _app(), ["sim", "corpus", "--out", str(out), "--sequences", "9", "--frames", "1"]
     )
     assert isinstance(again.exception, RecordingError)
+
+
+def test_bench_sim_writes_json(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    res = CliRunner().invoke(_app(), ["bench", "sim", "--frames", "1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(out.read_text())
+    assert [r["resolution"] for r in data["results"]] == ["848x480", "320x240"]
+    for r in data["results"]:
+        assert r["frames"] == 3  # one timed frame per scene
+        assert r["fps"] > 0 and r["cpu_median_ms"] > 0

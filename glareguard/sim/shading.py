@@ -29,6 +29,13 @@ def hash01(a: int, b: int, c: int) -> float:
 
 
 @njit(cache=True, fastmath=True, inline="always")
+def _fsin(x: float) -> float:
+    """Parabolic sine (max error ~5 %): textures need the shape, not libm's accuracy, at a third the cost."""
+    x = x - 6.283185307179586 * np.floor((x + 3.141592653589793) / 6.283185307179586)
+    return 1.2732395447351628 * x - 0.40528473456935109 * x * abs(x)
+
+
+@njit(cache=True, fastmath=True, inline="always")
 def _albedo(
     mat: int, px: float, py: float, pz: float, nz: float, table: np.ndarray, seed: int
 ) -> tuple[float, float, float]:
@@ -44,10 +51,10 @@ def _albedo(
         return r * k, g * k, b * (k * 0.98)
     if tex == 2:  # epoxy: fine speckle and slow swirls
         k = 0.92 + 0.16 * hash01(int(np.floor(px * 80.0)), int(np.floor(py * 80.0)), seed)
-        k *= 1.0 + 0.06 * np.sin(px * 1.3 + np.sin(py * 2.1)) * np.cos(py * 0.7)
+        k *= 1.0 + 0.06 * _fsin(px * 1.3 + _fsin(py * 2.1)) * _fsin(py * 0.7 + 1.5707963)
         return r * k, g * k, b * k
     if tex == 3:  # wood grain
-        k = 0.85 + 0.15 * np.sin((px + py) * 35.0 + 3.0 * np.sin(pz * 4.0))
+        k = 0.85 + 0.15 * _fsin((px + py) * 35.0 + 3.0 * _fsin(pz * 4.0))
         return r * k, g * k, b * k
     if tex == 4:  # carton: blotchy
         k = 0.9 + 0.1 * hash01(int(np.floor(px * 20.0)), int(np.floor((py + pz) * 20.0)), seed)

@@ -2,11 +2,14 @@
 
 One ``run_benchmark`` call measures every configuration on the same input in the same process, so the
 figures are comparable with each other (design.md: run-to-run noise on this machine is +-20-30 %).
-Times are per ``session.run`` (network only, no pre/post-processing) after warm-up.
+Times are per ``session.run`` (network only, no pre/post-processing) after warm-up. ONNX Runtime cases
+run with thread spinning off, as ``ReliabilityEstimator`` does, plus one 2-thread case with ORT's
+default spinning; the JSON records the 1-minute load average, since other processes change the figures.
 """
 
 from __future__ import annotations
 
+import os
 import platform
 import time
 from collections.abc import Callable
@@ -37,18 +40,20 @@ def _time(fn: Callable[[], object], runs: int, warmup: int) -> dict[str, Any]:
 
 
 def _ort_case(
-    model: Path, x: np.ndarray, provider: str, threads: int, runs: int, warmup: int
+    model: Path, x: np.ndarray, provider: str, threads: int, runs: int, warmup: int, spin: bool = False
 ) -> dict[str, Any]:
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
+    if not spin:
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     opts.intra_op_num_threads = threads
     opts.inter_op_num_threads = 1
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     sess = ort.InferenceSession(str(model), opts, providers=[provider])
     res = _time(lambda: sess.run([OUTPUT_NAME], {INPUT_NAME: x}), runs, warmup)
-    res.update({"backend": "onnxruntime", "provider": provider, "threads": threads})
+    res.update({"backend": "onnxruntime", "provider": provider, "threads": threads, "spin": spin})
     return res
 
 
@@ -87,6 +92,8 @@ def run_benchmark(model: Path | None = None, runs: int = 200, warmup: int = 20) 
     cases: list[dict[str, Any]] = []
     for threads in (1, 2):
         cases.append(_ort_case(path, x, "CPUExecutionProvider", threads, runs, warmup))
+    # ORT's default busy-waiting threads, for comparison (the estimator turns spinning off)
+    cases.append(_ort_case(path, x, "CPUExecutionProvider", 2, runs, warmup, spin=True))
     if "CUDAExecutionProvider" in ort.get_available_providers():
         cases.append(_ort_case(path, x, "CUDAExecutionProvider", 1, runs, warmup))
     skipped = []
@@ -102,6 +109,8 @@ def run_benchmark(model: Path | None = None, runs: int = 200, warmup: int = 20) 
         "machine": {
             "processor": platform.processor() or platform.machine(),
             "python": platform.python_version(),
+            "load_average_1m": os.getloadavg()[0],
+            "cpus": os.cpu_count(),
         },
         "goal_median_ms_2_threads": 6.0,
         "cases": cases,

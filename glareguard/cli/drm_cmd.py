@@ -299,13 +299,21 @@ def bench_reliability_cmd(
 
     res = run_benchmark(model, runs=runs)
     table = Table(title=f"DRM-Net inference, input {res['input_shape']}")
-    for col in ("backend", "provider", "threads", "median ms", "p99 ms"):
+    for col in ("backend", "provider", "threads", "spin", "median ms", "p99 ms"):
         table.add_column(col)
     for c in res["cases"]:
+        spin = str(c.get("spin", "-"))
         table.add_row(
-            c["backend"], c["provider"], str(c["threads"]), f"{c['median_ms']:.2f}", f"{c['p99_ms']:.2f}"
+            c["backend"],
+            c["provider"],
+            str(c["threads"]),
+            spin,
+            f"{c['median_ms']:.2f}",
+            f"{c['p99_ms']:.2f}",
         )
     console.print(table)
+    machine = res["machine"]
+    console.print(f"load average (1 min) {machine['load_average_1m']:.2f} on {machine['cpus']} CPUs")
     for s in res["skipped"]:
         console.print(f"skipped: {s}")
     _write_json(out, res)

@@ -112,12 +112,22 @@ def choose_providers(requested: list[str] | None) -> list[str]:
 class ReliabilityEstimator:
     """Per-pixel depth reliability R in [0, 1] from RGB-D frames with the shipped (or a given) DRM-Net."""
 
-    def __init__(self, model_path: Path | None = None, threads: int = 2, providers: list[str] | None = None):
+    def __init__(
+        self,
+        model_path: Path | None = None,
+        threads: int = 2,
+        providers: list[str] | None = None,
+        spin: bool = False,
+    ):
+        """``spin``: let ORT's intra-op threads busy-wait between ops (its default). Off by default:
+        on a 2-core host shared with the fusion service, spinning threads steal the other core and
+        2 threads ran at 9.9 ms median with spinning vs 5.7 ms without (1 thread: 5.7 ms either way)."""
         if threads < 1:
             raise InputError(f"threads must be >= 1, got {threads}")
         self.model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL_PATH
         self.threads = threads
         self.requested_providers = providers
+        self.spin = spin
         self._session: Any = None
         self._meta: ModelMetadata | None = None
 
@@ -134,6 +144,8 @@ class ReliabilityEstimator:
         opts.inter_op_num_threads = 1
         opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         opts.log_severity_level = 3
+        if not self.spin:
+            opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         try:
             session = ort.InferenceSession(
                 str(path), opts, providers=choose_providers(self.requested_providers)

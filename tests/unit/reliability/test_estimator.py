@@ -146,6 +146,12 @@ def test_bad_metadata_file(tmp_path: Path) -> None:
         ReliabilityEstimator(path).setup()
 
 
+def test_spinning_threads_option(tiny_model: Path) -> None:
+    est = ReliabilityEstimator(tiny_model, threads=2, spin=True)
+    r = est.predict(None, np.full((16, 32), 2.5, np.float32))
+    np.testing.assert_allclose(r, 1 / (1 + np.exp(-0.1)), rtol=1e-5)
+
+
 def test_unavailable_provider_and_bad_threads(tiny_model: Path) -> None:
     with pytest.raises(ModelError, match="not available"):
         ReliabilityEstimator(tiny_model, providers=["NoSuchExecutionProvider"]).setup()

@@ -81,6 +81,7 @@ class EvalPlan:
     table_viii: dict[tuple[str, str], list[TrialSpec]]
     table_iv: dict[str, list[TrialSpec]]
     degraded: dict[tuple[str, bool], list[TrialSpec]]
+    degraded_oracle: dict[tuple[str, bool], list[TrialSpec]]
 
     def all_specs(self) -> list[TrialSpec]:
         """Deduplicated specs: Table V first, then the other tables; within each block interleaved by
@@ -94,6 +95,7 @@ class EvalPlan:
             self.table_viii,  # type: ignore[list-item]
             self.table_iv,  # type: ignore[list-item]
             self.degraded,  # type: ignore[list-item]
+            self.degraded_oracle,  # type: ignore[list-item]
         ]
         for block in (groups[:1], groups[1:]):
             longest = max((len(v) for g in block for v in g.values()), default=0)
@@ -185,4 +187,14 @@ def build_plan(
         for sc in DEGRADED_SCENES
         for sd in (False, True)
     }
-    return EvalPlan(tv, tvi, tvii, tviii, tiv, deg)
+    # The same with the oracle reliability (Eq. 1 from the clean depth): does the policy help when the
+    # trigger does fire?
+    deg_o = {
+        (sc, sd): [
+            spec("L2", "drm_rgf", j, scene=sc, seed=j, slowdown=sd, mdl=ORACLE_MODEL)
+            for j in range(profile.trials_degraded)
+        ]
+        for sc in DEGRADED_SCENES
+        for sd in (False, True)
+    }
+    return EvalPlan(tv, tvi, tvii, tviii, tiv, deg, deg_o)

@@ -267,6 +267,22 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         "",
     ]
 
+    if r.get("table_ix_all_baselines"):
+        out += [
+            "Paired against every baseline (same start-goal pairs; only pairs both completed):",
+            "",
+            "| Baseline | Paired trials | PLR baseline | PLR DRM+RGF | Time baseline (s) | Time DRM+RGF (s) | Detour baseline (%) | Detour DRM+RGF (%) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for m, t in r["table_ix_all_baselines"].items():
+            bb, dd = t[m], t["drm_rgf"]
+            out.append(
+                f"| {paper.METHOD_LABELS[m]} | {t['paired_trials']} | {_f(bb['plr_mean'], 2)} ± {_f(bb['plr_std'], 2)} | "
+                f"{_f(dd['plr_mean'], 2)} ± {_f(dd['plr_std'], 2)} | {_f(bb['time_mean_s'], 1)} ± {_f(bb['time_std_s'], 1)} | "
+                f"{_f(dd['time_mean_s'], 1)} ± {_f(dd['time_std_s'], 1)} | {_f(bb['detour_rate'], 1)} | {_f(dd['detour_rate'], 1)} |"
+            )
+        out.append("")
+
     # Table X
     t10 = r["table_x"]
     out += [
@@ -304,6 +320,22 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
                 f"{_f(s['FOR'])} | {_f(s['obstacle_recall'])} | {_f(100 * s['degraded_share'], 1)} | {_f(s['low_ratio_mean'])} | {s['trials']} |"
             )
     out.append("")
+    if r.get("degraded_oracle"):
+        out += [
+            "The same scenes with the oracle reliability (Eq. 1 from the clean depth) in place of DRM-Net, so "
+            "that the trigger fires where the view really is unreliable:",
+            "",
+            "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time degraded (%) | Mean low-R ratio | N |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for sc, row in r["degraded_oracle"].items():
+            for key, label in (("without", "off"), ("with", "on")):
+                s = row[key]
+                out.append(
+                    f"| {sc} | {label} | {_f(s['success'], 1)} | {s['collisions']} | {_f(s['time_to_goal_s'], 1)} | {_f(s['stops_per_10m'], 2)} | "
+                    f"{_f(s['FOR'])} | {_f(s['obstacle_recall'])} | {_f(100 * s['degraded_share'], 1)} | {_f(s['low_ratio_mean'])} | {s['trials']} |"
+                )
+        out.append("")
     out += definitions()
     out += ["## Protocol", "", *[f"- {line}" for line in r["protocol"]], ""]
     return "\n".join(out)

@@ -85,13 +85,15 @@ def _evidence(recs: Sequence[Record], stream: str) -> dict[str, float]:
     return {k: _nanmean([r[stream][k] for r in recs]) for k in keys}
 
 
-def paired_table(base: Sequence[Record], drm: Sequence[Record]) -> dict[str, Any]:
+def paired_table(
+    base: Sequence[Record], drm: Sequence[Record], base_name: str = "baseline_tsdf"
+) -> dict[str, Any]:
     """Table IX: PLR, time to goal and detour rate over trials both methods completed, plus global success."""
     a = [as_trial(r) for r in base]
     b = [as_trial(r) for r in drm]
     pairs = nav.paired(a, b)
     out: dict[str, Any] = {"paired_trials": len(pairs)}
-    for name, idx, group in (("baseline_tsdf", 0, a), ("drm_rgf", 1, b)):
+    for name, idx, group in ((base_name, 0, a), ("drm_rgf", 1, b)):
         sel = [p[idx] for p in pairs]
         plr = nav.mean_std([nav.path_length_ratio(t) for t in sel])
         ttg = nav.mean_std([t.time_s for t in sel])
@@ -134,14 +136,27 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
     table_ix = paired_table(
         _recs(records, plan.table_v[("L2", "baseline_tsdf")]), _recs(records, plan.table_v[("L2", "drm_rgf")])
     )
-    degraded: dict[str, dict[str, Any]] = {}
-    for (sc, sd), specs in plan.degraded.items():
-        recs = _recs(records, specs)
-        s = summarize(recs)
-        s["degraded_share"] = _nanmean([r["degraded_time_s"] / max(r["time_s"], 1e-9) for r in recs])
-        s["low_ratio_mean"] = _nanmean([r["low_ratio_mean"] for r in recs])
-        s["pause_time_s"] = _nanmean([r["pause_time_s"] for r in recs])
-        degraded.setdefault(sc, {})["with" if sd else "without"] = s
+
+    def degraded_table(group: dict[tuple[str, bool], list[TrialSpec]]) -> dict[str, dict[str, Any]]:
+        out: dict[str, dict[str, Any]] = {}
+        for (sc, sd), specs in group.items():
+            recs = _recs(records, specs)
+            s = summarize(recs)
+            s["degraded_share"] = _nanmean([r["degraded_time_s"] / max(r["time_s"], 1e-9) for r in recs])
+            s["low_ratio_mean"] = _nanmean([r["low_ratio_mean"] for r in recs])
+            s["pause_time_s"] = _nanmean([r["pause_time_s"] for r in recs])
+            out.setdefault(sc, {})["with" if sd else "without"] = s
+        return out
+
+    degraded = degraded_table(plan.degraded)
+    degraded_oracle = degraded_table(plan.degraded_oracle)
+    # Table IX against every baseline (the paper pairs with TSDF only; when it never finishes, nothing pairs).
+    drm_l2 = _recs(records, plan.table_v[("L2", "drm_rgf")])
+    table_ix_all = {
+        m: paired_table(_recs(records, plan.table_v[("L2", m)]), drm_l2, m)
+        for (lv, m) in plan.table_v
+        if lv == "L2" and m != "drm_rgf"
+    }
     return {
         "table_iii": table_iii,
         "table_iv": table_iv,
@@ -150,7 +165,9 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
         "table_vii": table_vii,
         "table_viii": table_viii,
         "table_ix": table_ix,
+        "table_ix_all_baselines": table_ix_all,
         "degraded": degraded,
+        "degraded_oracle": degraded_oracle,
     }
 
 

@@ -309,7 +309,7 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         "",
         "Paper Discussion C proposes it; no paper numbers exist. " + " ".join((SCENES_DOC or "").split()),
         "",
-        "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time degraded (%) | Mean low-R ratio | N |",
+        "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time in slow-down (%) | Mean low-R ratio | N |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for sc, row in r["degraded"].items():
@@ -325,7 +325,7 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
             "The same scenes with the oracle reliability (Eq. 1 from the clean depth) in place of DRM-Net, so "
             "that the trigger fires where the view really is unreliable:",
             "",
-            "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time degraded (%) | Mean low-R ratio | N |",
+            "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time in slow-down (%) | Mean low-R ratio | N |",
             "|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for sc, row in r["degraded_oracle"].items():

@@ -7,6 +7,7 @@ nearest so that holes (0) never smear into valid depth; RGB and reliability with
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -48,6 +49,12 @@ def resize_bilinear(image: npt.NDArray[np.generic], height: int, width: int) -> 
     """
     if image.ndim not in (2, 3) or height <= 0 or width <= 0:
         raise InputError(f"cannot resize an array of shape {image.shape} to {height}x{width}")
+    if image.dtype == np.uint8 and image.ndim == 3 and image.shape[:2] != (height, width):
+        r0, r1, wr = _linear_taps(image.shape[0], height)
+        c0, c1, wc = _linear_taps(image.shape[1], width)
+        out_u8 = np.empty((height, width, image.shape[2]), dtype=np.float32)
+        _bilinear_u8(np.ascontiguousarray(image), r0, r1, wr, c0, c1, wc, out_u8)
+        return out_u8
     img = np.asarray(image, dtype=np.float32)
     if img.shape[:2] == (height, width):
         return img
@@ -66,3 +73,33 @@ def resize_bilinear(image: npt.NDArray[np.generic], height: int, width: int) -> 
     right = rows[:, c1]
     out: npt.NDArray[np.float32] = (left + (right - left) * wc_).astype(np.float32, copy=False)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _bilinear_u8(
+    image: npt.NDArray[np.uint8],
+    r0: npt.NDArray[np.intp],
+    r1: npt.NDArray[np.intp],
+    wr: npt.NDArray[np.float32],
+    c0: npt.NDArray[np.intp],
+    c1: npt.NDArray[np.intp],
+    wc: npt.NDArray[np.float32],
+    out: npt.NDArray[np.float32],
+) -> None:  # pragma: no cover - compiled
+    # The RGB frame is the hot path of every reliability prediction: numpy's fancy indexing over
+    # (H, W, 3) costs ~3 ms at 848x480. Same float32 arithmetic as the numpy path (row blend, then
+    # column blend), so both give identical values.
+    for i in range(out.shape[0]):
+        top = image[r0[i]]
+        bot = image[r1[i]]
+        w_r = wr[i]
+        for j in range(out.shape[1]):
+            w_c = wc[j]
+            for k in range(out.shape[2]):
+                tl = np.float32(top[c0[j], k])
+                bl = np.float32(bot[c0[j], k])
+                tr = np.float32(top[c1[j], k])
+                br = np.float32(bot[c1[j], k])
+                left = tl + (bl - tl) * w_r
+                right = tr + (br - tr) * w_r
+                out[i, j, k] = left + (right - left) * w_c

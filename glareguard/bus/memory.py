@@ -12,7 +12,7 @@ import time
 
 from glareguard.bus.keyexpr import intersects
 from glareguard.bus.ring import RingBuffer, Sample
-from glareguard.bus.transport import Closeable, Handle, QueryHandler
+from glareguard.bus.transport import Closeable, Handle, QueryHandler, RingSubscription
 from glareguard.errors import TransportError
 
 
@@ -46,28 +46,11 @@ class MemoryPublisher(Handle):
         self._owner.hub.deliver(self.key, bytes(payload))
 
 
-class MemorySubscription(Handle):
+class MemorySubscription(RingSubscription):
     def __init__(self, hub: MemoryHub, key_expr: str, capacity: int) -> None:
         self._hub = hub
         self.key_expr = key_expr
         self.ring = RingBuffer(capacity)
-
-    @property
-    def received(self) -> int:
-        return self.ring.received
-
-    @property
-    def overwritten(self) -> int:
-        return self.ring.overwritten
-
-    def recv(self, timeout_s: float | None = None) -> Sample | None:
-        return self.ring.recv(timeout_s)
-
-    def try_recv(self) -> Sample | None:
-        return self.ring.try_recv()
-
-    def drain(self) -> list[Sample]:
-        return self.ring.drain()
 
     def _close(self) -> None:
         self.ring.close()

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from types import TracebackType
 from typing import Protocol, Self
 
-from glareguard.bus.ring import Sample
+from glareguard.bus.ring import RingBuffer, Sample
 
 # A queryable handler gets the queried key expression and returns (key, payload) replies.
 QueryHandler = Callable[[str], list[tuple[str, bytes]]]
@@ -95,3 +95,26 @@ class Handle:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+class RingSubscription(Handle):
+    """A subscription whose samples land in ``self.ring``: the reading half every transport shares."""
+
+    ring: RingBuffer
+
+    @property
+    def received(self) -> int:
+        return self.ring.received
+
+    @property
+    def overwritten(self) -> int:
+        return self.ring.overwritten
+
+    def recv(self, timeout_s: float | None = None) -> Sample | None:
+        return self.ring.recv(timeout_s)
+
+    def try_recv(self) -> Sample | None:
+        return self.ring.try_recv()
+
+    def drain(self) -> list[Sample]:
+        return self.ring.drain()

@@ -16,7 +16,7 @@ import zenoh
 
 from glareguard.bus.ring import RingBuffer, Sample
 from glareguard.bus.settings import BusSettings
-from glareguard.bus.transport import Closeable, Handle, QueryHandler
+from glareguard.bus.transport import Closeable, Handle, QueryHandler, RingSubscription
 from glareguard.errors import TransportError
 
 
@@ -66,7 +66,7 @@ class ZenohPublisher(Handle):
         _quietly(self._pub, "undeclare")
 
 
-class ZenohSubscription(Handle):
+class ZenohSubscription(RingSubscription):
     def __init__(self, session: zenoh.Session, key_expr: str, capacity: int) -> None:
         self.key_expr = key_expr
         self.ring = RingBuffer(capacity)
@@ -76,23 +76,6 @@ class ZenohSubscription(Handle):
             ring.push(Sample(key=str(sample.key_expr), payload=sample.payload.to_bytes()))
 
         self._sub = session.declare_subscriber(key_expr, on_sample)
-
-    @property
-    def received(self) -> int:
-        return self.ring.received
-
-    @property
-    def overwritten(self) -> int:
-        return self.ring.overwritten
-
-    def recv(self, timeout_s: float | None = None) -> Sample | None:
-        return self.ring.recv(timeout_s)
-
-    def try_recv(self) -> Sample | None:
-        return self.ring.try_recv()
-
-    def drain(self) -> list[Sample]:
-        return self.ring.drain()
 
     def _close(self) -> None:
         self.ring.close()

@@ -1,4 +1,5 @@
-"""The monitor's HTTP API (FastAPI). Built around a ``MonitorState``; the node feeds that state.
+"""The monitor's HTTP API (FastAPI). Built around a ``FleetState`` (one ``MonitorState`` per robot); the
+node feeds it.
 
 ``/health`` answers 503 while the pipeline is degraded so load balancers and scripts can poll it.
 The OpenAPI document is at ``/openapi.json`` with interactive docs at ``/docs``.
@@ -17,9 +18,16 @@ from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Res
 
 from services.monitor.dashboard import DASHBOARD_HTML
 from services.monitor.render import costmap_png, reliability_png
-from services.monitor.state import END_TO_END, MonitorState
+from services.monitor.state import END_TO_END, FleetState, MonitorState
 
 PNG: dict[str, Any] = {"content": {"image/png": {}}}
+ROBOT_HELP = "robot id (one of /robots); the default (first) robot when left out"
+NOT_WATCHED: dict[int | str, dict[str, Any]] = {404: {"description": "robot not watched by this monitor"}}
+
+
+class _NotWatched(Exception):
+    def __init__(self, robot: str, watched: list[str]) -> None:
+        self.robot, self.watched = robot, watched
 
 
 def _event(state: MonitorState) -> dict[str, Any]:
@@ -29,6 +37,7 @@ def _event(state: MonitorState) -> dict[str, Any]:
     slow = state.slowdown()
     return {
         "t": time.time(),
+        "robot_id": state.robot_id,
         "status": health["status"],
         "services": {
             n: {"healthy": e["healthy"], "state": e["state"]} for n, e in health["services"].items()
@@ -42,43 +51,87 @@ def _event(state: MonitorState) -> dict[str, Any]:
     }
 
 
-def create_app(state: MonitorState, stopping: Callable[[], bool] | None = None) -> FastAPI:
-    """The API over ``state``; open event streams end once ``stopping()`` is true (clean shutdown)."""
+def create_app(fleet: FleetState | MonitorState, stopping: Callable[[], bool] | None = None) -> FastAPI:
+    """The API over ``fleet`` (a single ``MonitorState`` is a one-robot fleet); open event streams end
+    once ``stopping()`` is true (clean shutdown).
+
+    Every per-robot endpoint takes ``?robot=<id>``; without it, it shows the default (first) robot.
+    ``/health`` without ``robot`` is the fleet's: 200 only when every watched robot is healthy.
+    """
+    fleet = fleet if isinstance(fleet, FleetState) else FleetState.of(fleet)
     app = FastAPI(
         title="glareguard monitor",
         version="1",
-        description="Health, latency, slow-down triggers and the live costmap of a glareguard pipeline.",
+        description="Health, latency, slow-down triggers and the live costmap of glareguard pipelines, "
+        "one or several robots (`?robot=<id>`, see `/robots`).",
     )
 
-    @app.get("/health", summary="Pipeline health (503 when degraded)")
-    def health() -> JSONResponse:
-        body = state.health()
+    @app.exception_handler(_NotWatched)
+    def not_watched(request: Request, exc: _NotWatched) -> JSONResponse:
+        return JSONResponse(
+            {"detail": f"robot {exc.robot!r} is not watched by this monitor", "robots": exc.watched},
+            status_code=404,
+        )
+
+    def pick(robot: str | None) -> MonitorState:
+        state = fleet.get(robot)
+        if state is None:
+            raise _NotWatched(str(robot), list(fleet.robots))
+        return state
+
+    @app.get("/robots", summary="Every watched robot with its health summary")
+    def robots() -> dict[str, Any]:
+        return {"default": fleet.default_id, "robots": fleet.summary()}
+
+    @app.get(
+        "/health",
+        summary="Health of every watched robot, or of one with ?robot= (503 when not ok)",
+        responses=NOT_WATCHED,
+    )
+    def health(robot: str | None = Query(None, description=ROBOT_HELP)) -> JSONResponse:
+        body = fleet.health() if robot is None else pick(robot).health()
         return JSONResponse(body, status_code=200 if body["status"] == "ok" else 503)
 
-    @app.get("/latency", summary="Latency percentiles (ms) per stage and end to end over the sliding window")
-    def latency() -> dict[str, Any]:
+    @app.get(
+        "/latency",
+        summary="Latency percentiles (ms) per stage and end to end over the sliding window",
+        responses=NOT_WATCHED,
+    )
+    def latency(robot: str | None = Query(None, description=ROBOT_HELP)) -> dict[str, Any]:
+        state = pick(robot)
         return {
+            "robot_id": state.robot_id,
             "window_s": state.settings.latency_window_s,
             "end_to_end": "capture stamp at the source -> costmap received by the monitor",
             "stages": state.latency.summary(),
         }
 
-    @app.get("/slowdown", summary="Slow-down trigger state, ratio, thresholds and recent transitions")
-    def slowdown() -> dict[str, Any]:
-        return state.slowdown()
+    @app.get(
+        "/slowdown",
+        summary="Slow-down trigger state, ratio, thresholds and recent transitions",
+        responses=NOT_WATCHED,
+    )
+    def slowdown(robot: str | None = Query(None, description=ROBOT_HELP)) -> dict[str, Any]:
+        state = pick(robot)
+        return {"robot_id": state.robot_id, **state.slowdown()}
 
     @app.get(
-        "/costmap", summary="Metadata of the latest costmap", responses={404: {"description": "none yet"}}
+        "/costmap",
+        summary="Metadata of the latest costmap",
+        responses={404: {"description": "none yet, or robot not watched"}},
     )
-    def costmap() -> JSONResponse:
+    def costmap(robot: str | None = Query(None, description=ROBOT_HELP)) -> JSONResponse:
+        state = pick(robot)
         meta = state.costmap_meta()
         if meta is None:
             return JSONResponse({"detail": "no costmap received yet"}, status_code=404)
-        return JSONResponse(meta)
+        return JSONResponse({"robot_id": state.robot_id, **meta})
 
     @app.get("/costmap.png", summary="The latest costmap as a PNG (+y up)", responses={200: PNG, 404: {}})
-    def costmap_image(scale: int = Query(2, ge=1, le=8)) -> Response:
-        cm = state.costmap()
+    def costmap_image(
+        scale: int = Query(2, ge=1, le=8), robot: str | None = Query(None, description=ROBOT_HELP)
+    ) -> Response:
+        cm = pick(robot).costmap()
         if cm is None:
             return JSONResponse({"detail": "no costmap received yet"}, status_code=404)
         return Response(
@@ -90,25 +143,34 @@ def create_app(state: MonitorState, stopping: Callable[[], bool] | None = None) 
         summary="Latest reliability map (downsampled) over the camera image",
         responses={200: PNG, 404: {}},
     )
-    def reliability_image() -> Response:
+    def reliability_image(robot: str | None = Query(None, description=ROBOT_HELP)) -> Response:
+        state = pick(robot)
         preview, meta = state.reliability_preview()
         if preview is None:
             return JSONResponse({"detail": "no reliability map received yet"}, status_code=404)
         png = reliability_png(preview, float(meta.get("tau_r", 0.3)), state.rgb_preview())
         return Response(png, media_type="image/png", headers={"Cache-Control": "no-store"})
 
-    @app.get("/reliability", summary="Metadata of the latest reliability map")
-    def reliability() -> dict[str, Any]:
-        return state.reliability_preview()[1]
+    @app.get("/reliability", summary="Metadata of the latest reliability map", responses=NOT_WATCHED)
+    def reliability(robot: str | None = Query(None, description=ROBOT_HELP)) -> dict[str, Any]:
+        return pick(robot).reliability_preview()[1]
 
-    @app.get("/metrics", summary="Prometheus text exposition", response_class=PlainTextResponse)
+    @app.get(
+        "/metrics",
+        summary="Prometheus text exposition, every sample labelled robot=<id>",
+        response_class=PlainTextResponse,
+    )
     def metrics() -> PlainTextResponse:
-        return PlainTextResponse(state.prometheus(), media_type="text/plain; version=0.0.4")
+        return PlainTextResponse(fleet.prometheus(), media_type="text/plain; version=0.0.4")
 
     @app.get("/events", summary="Server-sent events: a status snapshot every interval")
     async def events(
-        request: Request, limit: int = Query(0, ge=0, description="stop after N events; 0 = never")
+        request: Request,
+        limit: int = Query(0, ge=0, description="stop after N events; 0 = never"),
+        robot: str | None = Query(None, description=ROBOT_HELP),
     ) -> StreamingResponse:
+        state = pick(robot)
+
         async def stream() -> AsyncIterator[str]:
             sent = 0
             while limit == 0 or sent < limit:
@@ -124,7 +186,8 @@ def create_app(state: MonitorState, stopping: Callable[[], bool] | None = None) 
         )
 
     @app.get("/", response_class=HTMLResponse, summary="Live dashboard")
-    def dashboard() -> HTMLResponse:
+    def dashboard(robot: str | None = Query(None, description=ROBOT_HELP)) -> HTMLResponse:
+        pick(robot)  # an unknown robot is a 404, not a page that never updates
         return HTMLResponse(DASHBOARD_HTML)
 
     return app

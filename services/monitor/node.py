@@ -1,77 +1,117 @@
-"""The monitor node: subscribes to costmaps, reliability maps, heartbeats, slow-down triggers and the
-services' liveliness tokens, feeds a ``MonitorState`` and serves the HTTP API with uvicorn."""
+"""The monitor node: for every watched robot, subscribes to costmaps, reliability maps, heartbeats,
+slow-down triggers and the services' liveliness tokens, feeds that robot's ``MonitorState`` (in one
+``FleetState``) and serves the HTTP API with uvicorn."""
 
 from __future__ import annotations
 
 import threading
 import time
 
-from glareguard.bus.service import ServiceBase
+from glareguard.bus.ring import Sample
+from glareguard.bus.service import M, ServiceBase
 from glareguard.bus.transport import Transport
 from schemas import keys
 from schemas.messages import Costmap, Heartbeat, ReliabilityMap, RgbdFrame, SlowdownTrigger
 from services.monitor.settings import MonitorSettings
-from services.monitor.state import MonitorState
+from services.monitor.state import FleetState, MonitorState
+
+
+class _RobotFeed:
+    """The subscriptions of one watched robot, feeding its ``MonitorState``."""
+
+    def __init__(self, transport: Transport, rid: str, state: MonitorState) -> None:
+        self.rid = rid
+        self.state = state
+        # Costmaps are small and each one carries a latency sample: keep enough to never skip one.
+        self.costmaps = transport.subscribe(keys.costmap(rid), capacity=256)
+        self.reliability = transport.subscribe(keys.reliability(rid), capacity=1)
+        self.frames = transport.subscribe(keys.rgbd(rid), capacity=1)  # for the overlay, newest only
+        self.status = transport.subscribe(keys.status(rid), capacity=64)
+        self.slowdown = transport.subscribe(keys.slowdown(rid), capacity=64)
+        self.alive = transport.liveliness(keys.alive(rid))
+        self.next_preview = 0.0
 
 
 class MonitorNode:
+    """Watches every robot of ``settings.robot_ids`` (one subscription set each) and announces itself
+    (liveliness token + heartbeat ``monitor``) under each of them."""
+
     def __init__(self, settings: MonitorSettings, transport: Transport) -> None:
         self.settings = settings
-        rid = settings.robot_id
-        self.base = ServiceBase(transport, rid, "monitor", settings.heartbeat_period_s)
-        self.state = MonitorState(settings)
-        # Costmaps are small and each one carries a latency sample: keep enough to never skip one.
-        self._costmaps = transport.subscribe(keys.costmap(rid), capacity=256)
-        self._reliability = transport.subscribe(keys.reliability(rid), capacity=1)
-        self._frames = transport.subscribe(keys.rgbd(rid), capacity=1)  # for the overlay, newest only
-        self._status = transport.subscribe(keys.status(rid), capacity=64)
-        self._slowdown = transport.subscribe(keys.slowdown(rid), capacity=64)
-        self._alive = transport.liveliness(keys.alive(rid))
-        self._next_preview = 0.0
-        self.base.state = "ok"
+        self.fleet = FleetState(settings)
+        self.bases = {
+            rid: ServiceBase(transport, rid, "monitor", settings.heartbeat_period_s)
+            for rid in settings.robot_ids
+        }
+        self.base = self.bases[settings.robot_id]
+        self._feeds = [_RobotFeed(transport, rid, self.fleet.robots[rid]) for rid in settings.robot_ids]
+        for base in self.bases.values():
+            base.state = "ok"
+
+    @property
+    def state(self) -> MonitorState:
+        """The default (first) robot's state."""
+        return self.fleet.default
+
+    def _decode(self, feed: _RobotFeed, sample: Sample, model: type[M]) -> M | None:
+        """Decode with that robot's base: a message whose header names another robot is bad."""
+        base = self.bases[feed.rid]
+        msg = base.decode(sample, model)
+        feed.state.counters["bad_messages"] = base.counters["bad_messages"]
+        return msg
 
     def pump(self, timeout_s: float = 0.05) -> int:
-        """Handle every buffered message, waiting up to ``timeout_s`` for a costmap; the count handled."""
+        """Handle every buffered message of every robot, waiting up to ``timeout_s`` for a costmap of
+        the default robot (costmaps are stamped on arrival, so waiting delays no latency sample);
+        the count handled."""
         handled = 0
-        first = self._costmaps.recv(timeout_s)
-        for sample in ([first] if first else []) + self._costmaps.drain():
-            cm = self.base.decode(sample, Costmap)
+        for k, feed in enumerate(self._feeds):
+            first = feed.costmaps.recv(timeout_s) if k == 0 else None
+            handled += self._pump_feed(feed, first)
+        for base in self.bases.values():
+            base.heartbeat()
+        return handled
+
+    def _pump_feed(self, feed: _RobotFeed, first: Sample | None) -> int:
+        handled = 0
+        state = feed.state
+        for sample in ([first] if first else []) + feed.costmaps.drain():
+            cm = self._decode(feed, sample, Costmap)
             if cm is not None:
-                self.state.on_costmap(cm, sample.received_ns)
+                state.on_costmap(cm, sample.received_ns)
                 handled += 1
-        for sample in self._status.drain():
-            hb = self.base.decode(sample, Heartbeat)
+        for sample in feed.status.drain():
+            hb = self._decode(feed, sample, Heartbeat)
             if hb is not None:
-                self.state.on_heartbeat(hb)
+                state.on_heartbeat(hb)
                 handled += 1
-        for sample in self._slowdown.drain():
-            trig = self.base.decode(sample, SlowdownTrigger)
+        for sample in feed.slowdown.drain():
+            trig = self._decode(feed, sample, SlowdownTrigger)
             if trig is not None:
-                self.state.on_slowdown(trig)
+                state.on_slowdown(trig)
                 handled += 1
         now = time.monotonic()
-        rel = self._reliability.try_recv()
+        rel = feed.reliability.try_recv()
         if rel is not None:
-            self.state.count("reliability_received")
-            if now >= self._next_preview:  # decoding a full map per frame would waste a core
-                self._next_preview = now + self.settings.preview_interval_s
-                rm = self.base.decode(rel, ReliabilityMap)
+            state.count("reliability_received")
+            if now >= feed.next_preview:  # decoding a full map per frame would waste a core
+                feed.next_preview = now + self.settings.preview_interval_s
+                rm = self._decode(feed, rel, ReliabilityMap)
                 if rm is not None:
-                    self.state.on_reliability(rm)
-                frame_sample = self._frames.try_recv()
-                frame = self.base.decode(frame_sample, RgbdFrame) if frame_sample is not None else None
+                    state.on_reliability(rm)
+                frame_sample = feed.frames.try_recv()
+                frame = self._decode(feed, frame_sample, RgbdFrame) if frame_sample is not None else None
                 if frame is not None and frame.rgb is not None:
-                    self.state.on_rgb(frame.rgb)
+                    state.on_rgb(frame.rgb)
             handled += 1
-        self.state.set_alive({keys.service_of(k) for k in self._alive.alive()})
-        self.state.counters["bad_messages"] = self.base.counters["bad_messages"]
-        self.base.heartbeat()
+        state.set_alive({keys.service_of(k) for k in feed.alive.alive()})
         return handled
 
     def pump_until(self, stop: threading.Event) -> None:
         while not stop.is_set():
             self.pump(0.05)
-        self.base.stopping()
+        for base in self.bases.values():
+            base.stopping()
 
     def serve(self, stop: threading.Event) -> None:
         """Serve HTTP until ``stop`` is set (or uvicorn gets SIGINT/SIGTERM), pumping the bus meanwhile."""
@@ -86,7 +126,7 @@ class MonitorNode:
 
         server = uvicorn.Server(
             uvicorn.Config(
-                create_app(self.state, stopping),
+                create_app(self.fleet, stopping),
                 host=self.settings.host,
                 port=self.settings.port,
                 log_level="warning",

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+import re
+from typing import Self
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from glareguard.bus.settings import BusSettings
 from schemas.messages import ROBOT_ID_PATTERN
@@ -11,7 +14,15 @@ from schemas.messages import ROBOT_ID_PATTERN
 class MonitorSettings(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    robot_id: str = Field(default="robot", pattern=ROBOT_ID_PATTERN)
+    robot_id: str = Field(
+        default="robot",
+        pattern=ROBOT_ID_PATTERN,
+        description="the default robot: the one the endpoints show without ?robot=; robot_ids[0] when given",
+    )
+    robot_ids: list[str] = Field(
+        default_factory=list,
+        description="every robot this monitor watches (empty: just robot_id); the first is the default",
+    )
     bus: BusSettings = Field(default_factory=BusSettings)
     host: str = Field(
         default="127.0.0.1", description="HTTP bind address; loopback unless deliberately exposed"
@@ -28,3 +39,18 @@ class MonitorSettings(BaseModel):
         default=0.5, gt=0, description="how often to decode a reliability preview"
     )
     heartbeat_period_s: float = Field(default=0.5, gt=0)
+
+    @model_validator(mode="after")
+    def _robots(self) -> Self:
+        """Fill ``robot_ids`` from ``robot_id`` (one robot) or make ``robot_id`` its first entry."""
+        if not self.robot_ids:
+            self.robot_ids = [self.robot_id]
+            return self
+        bad = [r for r in self.robot_ids if not re.match(ROBOT_ID_PATTERN, r)]
+        if bad:
+            raise ValueError(f"robot ids {bad} must match {ROBOT_ID_PATTERN}")
+        if len(set(self.robot_ids)) != len(self.robot_ids):
+            raise ValueError(f"robot_ids has duplicates: {self.robot_ids}")
+        # A list wins over robot_id, so a settings file's robot_id never fights a --set robot_ids=[...].
+        self.robot_id = self.robot_ids[0]
+        return self

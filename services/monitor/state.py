@@ -33,8 +33,9 @@ class _Seen:
 class MonitorState:
     """Thread-safe store of heartbeats, liveliness, latency, slow-down state and the latest maps."""
 
-    def __init__(self, settings: MonitorSettings) -> None:
+    def __init__(self, settings: MonitorSettings, robot_id: str | None = None) -> None:
         self.settings = settings
+        self.robot_id = settings.robot_id if robot_id is None else robot_id
         self.latency = LatencyWindow(settings.latency_window_s, settings.latency_max_samples)
         self._lock = threading.Lock()
         self._heartbeats: dict[str, _Seen] = {}
@@ -160,7 +161,7 @@ class MonitorState:
         ok = healthy_all and not pipeline_problems
         return {
             "status": "ok" if ok else "degraded",
-            "robot_id": s.robot_id,
+            "robot_id": self.robot_id,
             "services": services,
             "costmap_age_s": costmap_age,
             "fallback": fallback,
@@ -222,78 +223,207 @@ class MonitorState:
         with self._lock:
             return self._rgb
 
-    def prometheus(self, now: float | None = None) -> str:
-        """Prometheus text exposition (version 0.0.4) of health, latency and counters."""
+    def metric_families(self, now: float | None = None) -> list[Family]:
+        """This robot's Prometheus metric families; every sample carries a ``robot`` label."""
         health = self.health(now)
-        lines: list[str] = []
-
-        def metric(name: str, kind: str, help_: str, samples: list[tuple[dict[str, str], float]]) -> None:
-            lines.append(f"# HELP {name} {help_}")
-            lines.append(f"# TYPE {name} {kind}")
-            for labels, value in samples:
-                lab = ",".join(f'{k}="{v}"' for k, v in labels.items())
-                lines.append(f"{name}{{{lab}}} {value:g}" if lab else f"{name} {value:g}")
-
-        metric(
-            "glareguard_pipeline_healthy",
-            "gauge",
-            "1 when /health is ok",
-            [({}, float(health["status"] == "ok"))],
-        )
-        metric(
-            "glareguard_service_healthy",
-            "gauge",
-            "1 when the service is alive, fresh and ok",
-            [({"service": n}, float(e["healthy"])) for n, e in health["services"].items()],
-        )
-        metric(
-            "glareguard_heartbeat_age_seconds",
-            "gauge",
-            "seconds since the service's last heartbeat",
-            [
-                ({"service": n}, float(e["heartbeat_age_s"]))
-                for n, e in health["services"].items()
-                if e["heartbeat_age_s"] is not None
-            ],
-        )
+        rob = {"robot": self.robot_id}
+        fams: list[Family] = [
+            Family(
+                "glareguard_pipeline_healthy",
+                "gauge",
+                "1 when the robot's pipeline is healthy (see /health)",
+                [(rob, float(health["status"] == "ok"))],
+            ),
+            Family(
+                "glareguard_service_healthy",
+                "gauge",
+                "1 when the service is alive, fresh and ok",
+                [({**rob, "service": n}, float(e["healthy"])) for n, e in health["services"].items()],
+            ),
+            Family(
+                "glareguard_heartbeat_age_seconds",
+                "gauge",
+                "seconds since the service's last heartbeat",
+                [
+                    ({**rob, "service": n}, float(e["heartbeat_age_s"]))
+                    for n, e in health["services"].items()
+                    if e["heartbeat_age_s"] is not None
+                ],
+            ),
+        ]
+        if health["costmap_age_s"] is not None:
+            fams.append(
+                Family(
+                    "glareguard_costmap_age_seconds",
+                    "gauge",
+                    "seconds since the last costmap arrived",
+                    [(rob, float(health["costmap_age_s"]))],
+                )
+            )
         lat = self.latency.summary(now)
-        metric(
-            "glareguard_latency_ms",
-            "gauge",
-            "latency percentiles per stage over the sliding window",
-            [({"stage": st, "quantile": q}, v[f"p{q}"]) for st, v in lat.items() for q in ("50", "95", "99")],
+        fams.append(
+            Family(
+                "glareguard_latency_ms",
+                "gauge",
+                "latency percentiles per stage over the sliding window",
+                [
+                    ({**rob, "stage": st, "quantile": q}, v[f"p{q}"])
+                    for st, v in lat.items()
+                    for q in ("50", "95", "99")
+                ],
+            )
         )
         with self._lock:
             counters = dict(self.counters)
             service_counters = {n: dict(s.heartbeat.counters) for n, s in self._heartbeats.items()}
             trig = self._slowdown
-        metric(
-            "glareguard_monitor_messages_total",
-            "counter",
-            "messages the monitor received or rejected",
-            [({"kind": k}, float(v)) for k, v in counters.items()],
+        fams.append(
+            Family(
+                "glareguard_monitor_messages_total",
+                "counter",
+                "messages the monitor received or rejected",
+                [({**rob, "kind": k}, float(v)) for k, v in counters.items()],
+            )
         )
-        metric(
-            "glareguard_service_events_total",
-            "counter",
-            "counters reported in service heartbeats",
-            [
-                ({"service": n, "counter": k}, float(v))
-                for n, c in service_counters.items()
-                for k, v in c.items()
-            ],
+        fams.append(
+            Family(
+                "glareguard_service_events_total",
+                "counter",
+                "counters reported in service heartbeats",
+                [
+                    ({**rob, "service": n, "counter": k}, float(v))
+                    for n, c in service_counters.items()
+                    for k, v in c.items()
+                ],
+            )
         )
         if trig is not None:
-            metric(
-                "glareguard_slowdown_active",
-                "gauge",
-                "1 while a slow-down is requested",
-                [({}, float(trig.active))],
+            fams.append(
+                Family(
+                    "glareguard_slowdown_active",
+                    "gauge",
+                    "1 while a slow-down is requested",
+                    [(rob, float(trig.active))],
+                )
             )
-            metric(
-                "glareguard_low_reliability_ratio",
-                "gauge",
-                "smoothed low-reliability pixel ratio",
-                [({}, trig.ratio)],
+            fams.append(
+                Family(
+                    "glareguard_low_reliability_ratio",
+                    "gauge",
+                    "smoothed low-reliability pixel ratio",
+                    [(rob, trig.ratio)],
+                )
             )
-        return "\n".join(lines) + "\n"
+        return fams
+
+    def prometheus(self, now: float | None = None) -> str:
+        """Prometheus text exposition (version 0.0.4) of this robot alone."""
+        return render_prometheus([self.metric_families(now)])
+
+
+@dataclass(frozen=True)
+class Family:
+    """One Prometheus metric family: name, type, help and its (labels, value) samples."""
+
+    name: str
+    kind: str
+    help: str
+    samples: list[tuple[dict[str, str], float]]
+
+
+def render_prometheus(per_robot: list[list[Family]], extra: list[Family] | None = None) -> str:
+    """Text exposition 0.0.4: each family's HELP/TYPE once, then its samples from every robot."""
+    merged: dict[str, Family] = {}
+    for fams in [*per_robot, extra or []]:
+        for f in fams:
+            if f.name in merged:
+                merged[f.name].samples.extend(f.samples)
+            else:
+                merged[f.name] = Family(f.name, f.kind, f.help, list(f.samples))
+    lines: list[str] = []
+    for f in merged.values():
+        lines.append(f"# HELP {f.name} {f.help}")
+        lines.append(f"# TYPE {f.name} {f.kind}")
+        for labels, value in f.samples:
+            lab = ",".join(f'{k}="{v}"' for k, v in labels.items())
+            lines.append(f"{f.name}{{{lab}}} {value:g}" if lab else f"{f.name} {value:g}")
+    return "\n".join(lines) + "\n"
+
+
+class FleetState:
+    """One ``MonitorState`` per watched robot (``settings.robot_ids``); the first is the default.
+
+    Fleet health: ``ok`` only when every listed robot's pipeline is ``ok``; a robot that never spoke
+    is not ok (it has no heartbeats and no costmap), so a typo in the list shows up as unhealthy.
+    """
+
+    def __init__(self, settings: MonitorSettings) -> None:
+        self.settings = settings
+        self.robots: dict[str, MonitorState] = {r: MonitorState(settings, r) for r in settings.robot_ids}
+        self.default_id = settings.robot_ids[0]
+
+    @classmethod
+    def of(cls, state: MonitorState) -> FleetState:
+        """A one-robot fleet around an existing state (the single-robot API of earlier callers)."""
+        fleet = cls.__new__(cls)
+        fleet.settings = state.settings
+        fleet.robots = {state.robot_id: state}
+        fleet.default_id = state.robot_id
+        return fleet
+
+    @property
+    def default(self) -> MonitorState:
+        return self.robots[self.default_id]
+
+    def get(self, robot_id: str | None) -> MonitorState | None:
+        """The state of ``robot_id`` (None: the default robot); None when it is not watched."""
+        return self.default if robot_id is None else self.robots.get(robot_id)
+
+    def summary(self, now: float | None = None) -> dict[str, dict[str, Any]]:
+        """Per robot: healthy, stale (a watched service's heartbeat or the costmap is stale or missing),
+        fallback, costmap age and the unhealthy services."""
+        t = time.monotonic() if now is None else now
+        out: dict[str, dict[str, Any]] = {}
+        for rid, st in self.robots.items():
+            h = st.health(t)
+            age = h["costmap_age_s"]
+            stale_services = [
+                n
+                for n, e in h["services"].items()
+                if e["heartbeat_age_s"] is None or any("heartbeat stale" in p for p in e["problems"])
+            ]
+            out[rid] = {
+                "healthy": h["status"] == "ok",
+                "stale": bool(stale_services) or age is None or age > self.settings.costmap_stale_s,
+                "stale_services": stale_services,
+                "fallback": h["fallback"],
+                "costmap_age_s": age,
+                "unhealthy_services": [n for n, e in h["services"].items() if not e["healthy"]],
+                "problems": h["problems"],
+            }
+        return out
+
+    def health(self, now: float | None = None) -> dict[str, Any]:
+        """The default robot's health body, with ``status`` over the whole fleet, ``robots`` (the
+        summary) and ``unhealthy_robots``."""
+        t = time.monotonic() if now is None else now
+        body = self.default.health(t)
+        robots = self.summary(t)
+        unhealthy = [r for r, e in robots.items() if not e["healthy"]]
+        body["status"] = "degraded" if unhealthy else "ok"
+        body["robots"] = robots
+        body["unhealthy_robots"] = unhealthy
+        return body
+
+    def prometheus(self, now: float | None = None) -> str:
+        t = time.monotonic() if now is None else now
+        fleet_ok = not any(not e["healthy"] for e in self.summary(t).values())
+        extra = [
+            Family(
+                "glareguard_fleet_healthy",
+                "gauge",
+                "1 when every watched robot is healthy",
+                [({}, float(fleet_ok))],
+            )
+        ]
+        return render_prometheus([st.metric_families(t) for st in self.robots.values()], extra)

@@ -62,7 +62,10 @@ def test_monitor_serves_health_over_http(router_endpoint: str) -> None:
 
             wait_for(healthy, 10.0, "monitor /health 200")
             assert httpx.get(f"{base}/costmap", timeout=1.0).json()["rows"] == 3
-            assert "glareguard_pipeline_healthy 1" in httpx.get(f"{base}/metrics", timeout=1.0).text
+            assert (
+                'glareguard_pipeline_healthy{robot="itest"} 1'
+                in httpx.get(f"{base}/metrics", timeout=1.0).text
+            )
             # the fusion service goes away: its token disappears and /health turns 503
             fusion.stopping()
             svc_bus.close()

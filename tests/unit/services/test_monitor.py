@@ -145,9 +145,9 @@ def test_latency_costmap_png_slowdown_metrics_and_sse(rig: Any) -> None:
     sd = get(app, "/slowdown").json()
     assert sd["active"] is False and [t["active"] for t in sd["transitions"]] == [False, True, False]
     text = get(app, "/metrics").text
-    assert 'glareguard_monitor_messages_total{kind="bad_messages"} 1' in text
-    assert 'glareguard_latency_ms{stage="fusion.update",quantile="99"} 3' in text
-    assert "glareguard_slowdown_active 0" in text
+    assert 'glareguard_monitor_messages_total{robot="r1",kind="bad_messages"} 1' in text
+    assert 'glareguard_latency_ms{robot="r1",stage="fusion.update",quantile="99"} 3' in text
+    assert 'glareguard_slowdown_active{robot="r1"} 0' in text
     events = get(app, "/events?limit=2")
     assert events.headers["content-type"].startswith("text/event-stream")
     assert events.text.count("event: status\n") == 2 and '"costmap_seq": 7' in events.text

@@ -204,3 +204,14 @@ def test_slowdown_events_and_metrics_by_robot(fleet_rig: Any) -> None:
     # every family is declared once, even with two robots' samples
     assert text.count("# TYPE glareguard_pipeline_healthy gauge") == 1
     assert text.count("glareguard_pipeline_healthy{") == 2
+
+
+def test_robot_list_from_a_settings_file_and_overrides(tmp_path: Any) -> None:
+    from glareguard.settings import load_settings
+
+    path = tmp_path / "monitor.yaml"
+    path.write_text("robot_id: robot\nport: 8080\n", encoding="utf-8")
+    s = load_settings(MonitorSettings, path, ["robot_ids=[robot1,robot2]"])
+    assert (s.robot_id, s.robot_ids) == ("robot1", ["robot1", "robot2"])
+    s = load_settings(MonitorSettings, path, ["robot_id=robot7"])
+    assert (s.robot_id, s.robot_ids) == ("robot7", ["robot7"])

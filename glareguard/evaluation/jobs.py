@@ -29,7 +29,7 @@ from glareguard.navsim.trial import CostmapView, Perception, run_trial
 from glareguard.settings import apply_overrides
 from services.fusion.engine import METHODS, CostmapEngine
 from services.fusion.settings import FusionSettings
-from services.fusion.variants import VARIANTS, VariantEngine
+from services.fusion.variants import VARIANTS
 
 RELIABILITY_METHODS = ("drm_rgf",)
 ORACLE_MODEL = "oracle"
@@ -92,12 +92,12 @@ def fusion_settings_for(spec: TrialSpec, nav: NavSettings) -> FusionSettings:
 
 
 def make_engine(spec: TrialSpec, settings: FusionSettings, intr: Intrinsics) -> CostmapEngine:
-    """The engine of the spec's method; ``drm_rgf:<variant>`` builds a ``VariantEngine``."""
+    """The engine of the spec's method; ``drm_rgf:<variant>`` is drm_rgf with that update rule."""
     base, _, variant = spec.method.partition(":")
     if variant:
         if base != "drm_rgf" or variant not in VARIANTS:
             raise ConfigError(f"unknown method {spec.method!r}")
-        return VariantEngine(settings, intr, variant)
+        return CostmapEngine(settings, intr, "drm_rgf", rule=variant)
     if base not in METHODS:
         raise ConfigError(f"unknown method {spec.method!r}; choose one of {', '.join(METHODS)}")
     return CostmapEngine(settings, intr, base)

@@ -5,6 +5,10 @@ leaves the map exactly as it was. Then, per frame: the window re-centres on the 
 the method turns the frame into cell updates (RGF kernel, or a depth filter followed by the same
 kernel with R = 1, or TSDF integration + slicing), hysteresis gives the occupancy state, Nav2
 inflation gives the costs, and the low-reliability ratio feeds the degraded-mode monitor.
+
+The per-cell update of ``drm_rgf`` is an ``UpdateRule`` (``rules.py``): ``rule=`` (a name in
+``UPDATE_RULES`` or any ``UpdateRule``), else ``settings.rgf.rule``; the paper's Eq. 3 by default.
+Baselines always use the paper's rule (they are the paper's baselines).
 """
 
 from __future__ import annotations
@@ -24,10 +28,12 @@ from services.fusion.baselines.temporal import TemporalFilter
 from services.fusion.baselines.tsdf import integrate_tsdf, slice_tsdf, voxel_layers
 from services.fusion.degraded import DegradedMonitor
 from services.fusion.grid import RollingGrid
+from services.fusion.hysteresis import apply_hysteresis
 from services.fusion.inflation import Inflater, inflate_numpy
 from services.fusion.kernels import rgf_frame_kernel
 from services.fusion.projection import check_camera_pose, check_depth, check_depth_and_reliability
 from services.fusion.rgf import FrameCounts, FrameParams, frame_params, rgf_numpy
+from services.fusion.rules import KERNEL_EXTERNAL, PAPER, UpdateRule, get_rule, run_rule
 from services.fusion.settings import FusionSettings, RgfMode
 
 F32 = npt.NDArray[np.float32]
@@ -76,8 +82,24 @@ def _check_robot_xy(robot_xy_m: object) -> tuple[float, float] | None:
     return (x, y)
 
 
+def _resolve_rule(method: str, settings: FusionSettings, rule: UpdateRule | str | None) -> UpdateRule:
+    if method != "drm_rgf":
+        if rule is not None and get_rule(rule) is not PAPER:
+            raise InputError(f"update rules apply to drm_rgf only; method {method!r} uses the paper's rule")
+        return PAPER
+    resolved = get_rule(settings.rgf.rule if rule is None else rule)
+    resolved.check(settings)
+    return resolved
+
+
 class CostmapEngine:
-    """The fusion core. ``method`` is one of ``METHODS``; ``backend`` "numpy" runs the reference code."""
+    """The fusion core. ``method`` is one of ``METHODS``; ``backend`` "numpy" runs the reference code.
+
+    ``rule`` (drm_rgf only): the per-cell update rule, a name in ``rules.UPDATE_RULES`` or an
+    ``UpdateRule``; ``None`` takes ``settings.rgf.rule`` ("paper", Eq. 3, by default). An unknown name,
+    or a rule that cannot run with ``settings`` (``rate`` needs rgf.mode weighted_gate), raises
+    ``InputError``.
+    """
 
     def __init__(
         self,
@@ -85,11 +107,13 @@ class CostmapEngine:
         intrinsics: Intrinsics,
         method: str = "drm_rgf",
         backend: Backend = "numba",
+        rule: UpdateRule | str | None = None,
     ) -> None:
         if method not in METHODS:
             raise InputError(f"unknown fusion method {method!r}; choose one of {', '.join(METHODS)}")
         if backend not in ("numba", "numpy"):
             raise InputError(f"unknown backend {backend!r}; choose 'numba' or 'numpy'")
+        self._rule = _resolve_rule(method, settings, rule)
         self.settings = settings
         self.intrinsics = intrinsics
         self.method = method
@@ -109,6 +133,9 @@ class CostmapEngine:
         self._sum_w: F64 = np.zeros(self.grid.shape, np.float64)
         self._n_ent: npt.NDArray[np.int32] = np.zeros(self.grid.shape, np.int32)
         self._flags: npt.NDArray[np.uint8] = np.zeros(self.grid.shape, np.uint8)
+        # Kernel outputs for a rule the kernel does not run itself (KERNEL_EXTERNAL); all False between frames.
+        self._evidence: F64 = np.zeros(self.grid.shape, np.float64)
+        self._observed: npt.NDArray[np.bool_] = np.zeros(self.grid.shape, np.bool_)
         self._costs: npt.NDArray[np.uint8] = np.full(self.grid.shape, 255, np.uint8)
         self._inflater = Inflater(res, settings.inflation)
         self._ones = UnitReliability(intrinsics.shape)
@@ -126,6 +153,11 @@ class CostmapEngine:
         self._started = False
 
     # -- public API -------------------------------------------------------------------------
+    @property
+    def rule(self) -> UpdateRule:
+        """The per-cell update rule in use (``PAPER`` for the baselines)."""
+        return self._rule
+
     def reset(self) -> None:
         """Forget the map, the baselines' per-pixel state and the degraded-mode history."""
         self.grid.reset()
@@ -210,7 +242,9 @@ class CostmapEngine:
     def _rgf_update(self, depth: F32, rel: F32, pose: F64) -> FrameCounts:
         prm = self._params()
         if self.backend == "numpy":
-            return rgf_numpy(depth, rel, pose, prm, self._p, self._state, self.last_accepted_depth_m)
+            return rgf_numpy(
+                depth, rel, pose, prm, self._p, self._state, self.last_accepted_depth_m, self._rule
+            )
         n_valid, n_low_valid, n_low_all = rgf_frame_kernel(
             depth,
             rel,
@@ -240,8 +274,24 @@ class CostmapEngine:
             self._n_ent,
             self._flags,
             self.last_accepted_depth_m,
+            self._rule.kernel_code,
+            self._evidence,
+            self._observed,
         )
+        if self._rule.kernel_code == KERNEL_EXTERNAL:
+            self._external_update(prm)
         return FrameCounts(int(n_valid), int(n_low_valid), int(n_low_all))
+
+    def _external_update(self, prm: FrameParams) -> None:
+        """Step 4 by a rule the kernel does not run: its ``update`` on the cells the kernel flagged."""
+        observed = self._observed
+        try:
+            idx = np.flatnonzero(observed)
+            pf = self._p.ravel()
+            pf[idx] = run_rule(self._rule, pf[idx], self._evidence.ravel()[idx], prm.lambda_)
+            apply_hysteresis(self._p, self._state, observed, prm.t_on, prm.t_off)
+        finally:
+            observed[...] = False
 
     def _tsdf_update(self, depth: F32, pose: F64) -> FrameCounts:
         assert self._tsdf is not None and self._weight is not None

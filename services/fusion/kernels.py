@@ -1,7 +1,9 @@
 """The numba kernel of one RGF frame: projection, binning, rays, EMA and hysteresis in one pass.
 
 Same rule and same floating-point operations, in the same order, as ``rgf.rgf_numpy`` (the reference);
-``tests/unit/fusion/test_kernels.py`` checks that both give identical maps. Single-threaded on purpose
+``tests/unit/fusion/test_kernels.py`` checks that both give identical maps. The per-cell update is the
+built-in rule ``rule`` of ``rules.py`` (``rule_step``), or, for ``KERNEL_EXTERNAL``, none: the kernel
+then only writes each observed cell's evidence for the caller's rule. Single-threaded on purpose
 (``parallel`` off): the services share a small CPU with DRM-Net inference.
 """
 
@@ -15,6 +17,7 @@ import numpy.typing as npt
 
 from services.fusion.hysteresis import next_state
 from services.fusion.raytrace import trace_ray
+from services.fusion.rules import KERNEL_EXTERNAL, rule_step
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
@@ -60,10 +63,16 @@ def rgf_frame_kernel(
     n_ent: npt.NDArray[np.int32],
     flags: npt.NDArray[np.uint8],
     accepted: F32,
+    rule: int,
+    evidence_out: F64,
+    observed_out: npt.NDArray[np.bool_],
 ) -> tuple[int, int, int]:
     """Update ``p``/``state`` in place; scratch ``sum_w``/``n_ent``/``flags`` must be zero and are left zero.
 
-    Returns (valid pixels, valid pixels with R < tau_r, pixels with R < tau_r).
+    ``rule`` is a built-in rule's ``kernel_code``. With ``KERNEL_EXTERNAL`` ``p`` and ``state`` are left
+    alone: each cell with evidence gets ``observed_out`` True (it must come in all False) and its E in
+    ``evidence_out`` (float64 (rows, cols); other cells untouched). Returns (valid pixels, valid pixels
+    with R < tau_r, pixels with R < tau_r).
     """
     h, w = depth.shape
     rows, cols = p.shape
@@ -185,9 +194,13 @@ def rgf_frame_kernel(
             else:
                 flags[r, c] = 0
                 continue
-            pn = np.float32(lam * np.float64(p[r, c]) + (1.0 - lam) * e)
-            p[r, c] = pn
-            state[r, c] = next_state(float(pn), state[r, c], t_on, t_off)
+            if rule == KERNEL_EXTERNAL:
+                evidence_out[r, c] = e
+                observed_out[r, c] = True
+            else:
+                pn = rule_step(rule, np.float64(p[r, c]), e, lam)
+                p[r, c] = pn
+                state[r, c] = next_state(float(pn), state[r, c], t_on, t_off)
             sum_w[r, c] = 0.0
             n_ent[r, c] = 0
             flags[r, c] = 0

@@ -24,12 +24,13 @@ the same rule and is tested to give bit-identical maps):
    and/or rays has E = 0 (every obs is 0).
 4. Cells with evidence: p <- lambda p + (1 - lambda) E (Eq. 3, computed in float64, stored float32).
    Cells without keep p (Eq. 4). From p = 0.5 with R = 1, obs = 1: 0.85 * 0.5 + 0.15 = 0.575.
+   This step is the update rule (``rules.py``): ``paper`` (Eq. 3, the default) or a named variant.
 5. Hysteresis (``hysteresis.py``) on the cells that had evidence.
 
 Consequence the paper leaves implicit (design.md): a cell seen only with reliability R converges to
 p = R, so with R < T_on it is never marked, however often it is seen. Clearing (obs = 0) is not weighted
-by R: p <- lambda p for any accepted pixel. This module implements the paper's rule unchanged; a variant
-would be another evidence function beside ``paper_evidence`` and another name in ``EVIDENCE_RULES``.
+by R: p <- lambda p for any accepted pixel. Steps 1-3 and 5 are the paper's for every rule; a variant
+changes only step 4, as another ``UpdateRule`` in ``rules.py`` (its name in ``UPDATE_RULES``).
 """
 
 from __future__ import annotations
@@ -42,12 +43,11 @@ import numpy.typing as npt
 from services.fusion.hysteresis import apply_hysteresis
 from services.fusion.kernels import KEY_BASE, KEY_OFFSET
 from services.fusion.raytrace import ray_cells
+from services.fusion.rules import PAPER, UpdateRule, run_rule
 from services.fusion.settings import FusionSettings, RgfMode
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
-
-EVIDENCE_RULES = ("paper",)
 
 
 @dataclass(frozen=True)
@@ -148,11 +148,13 @@ def rgf_numpy(
     p: F32,
     state: npt.NDArray[np.int8],
     accepted_out: F32,
+    rule: UpdateRule = PAPER,
 ) -> FrameCounts:
     """One RGF frame update in plain numpy; updates ``p``, ``state`` and ``accepted_out`` in place.
 
     ``depth_m``/``reliability`` float32 (H, W) already checked; ``pose`` float64 (4, 4);
-    ``p`` float32 and ``state`` int8 (rows, cols) of the window at ``params.origin_*``.
+    ``p`` float32 and ``state`` int8 (rows, cols) of the window at ``params.origin_*``; ``rule`` the
+    update of step 4 (its ``update`` on the cells with evidence).
     """
     w = depth_m.shape[1]
     rows, cols = p.shape
@@ -225,9 +227,6 @@ def rgf_numpy(
 
     e, observed = paper_evidence(sum_w, n_marks, has_floor | ray_free)
     pf = p.ravel()
-    upd = (params.lambda_ * pf[observed].astype(np.float64) + (1.0 - params.lambda_) * e[observed]).astype(
-        np.float32
-    )
-    pf[observed] = upd
+    pf[observed] = run_rule(rule, pf[observed], e[observed], params.lambda_)
     apply_hysteresis(p, state, observed.reshape(rows, cols), params.t_on, params.t_off)
     return counts

@@ -11,6 +11,7 @@ from typing import Literal
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
 
 RgfMode = Literal["weighted_gate", "weighted_only", "gate_only"]
+RgfRule = Literal["paper", "rate"]  # the names of services.fusion.rules.UPDATE_RULES
 DegradedDenominator = Literal["valid", "all"]
 
 
@@ -64,9 +65,14 @@ class RangeSettings(_Section):
 
 
 class RgfSettings(_Section):
-    """Eq. 3-4: ``mode`` picks the Table VI variant; ``lambda_`` is the forgetting factor."""
+    """Eq. 3-4: ``mode`` picks the Table VI variant; ``lambda_`` is the forgetting factor.
+
+    ``rule`` is the per-cell update rule (``services/fusion/rules.py``): ``paper`` (Eq. 3) or the named
+    variant ``rate`` (needs ``mode`` weighted_gate; the engine checks).
+    """
 
     mode: RgfMode = "weighted_gate"
+    rule: RgfRule = "paper"
     lambda_: float = Field(0.85, ge=0.0, lt=1.0, validation_alias=AliasChoices("lambda_", "lambda"))
     tau_r: float = Field(0.3, ge=0.0, le=1.0)
 

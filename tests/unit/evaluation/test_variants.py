@@ -4,23 +4,16 @@ import pytest
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError
 from services.fusion.engine import CostmapEngine
+from services.fusion.rules import RATE, UPDATE_RULES
 from services.fusion.settings import FusionSettings, GridSettings, RgfSettings
-from services.fusion.variants import VariantEngine, rate_update
+from services.fusion.variants import VARIANTS, VariantEngine
 
 K = Intrinsics(width=8, height=6, fx=4.0, fy=4.0, cx=4.0, cy=3.0, depth_scale=1000.0)
 
 
-def test_rate_update_hand_computed():
-    lam = 0.85
-    p = np.array([[0.5, 0.5, 0.4]], np.float32)
-    # Paper update: marked with R = 0.6 -> 0.85*0.5 + 0.15*0.6 = 0.515; cleared -> 0.425; unobserved.
-    p_paper = np.array([[0.515, 0.425, 0.4]], np.float32)
-    observed = np.array([[True, True, False]])
-    out = rate_update(p, p_paper, observed, lam)
-    # Variant: marked p + 0.15 * 0.6 * (1 - 0.5) = 0.545; cleared as the paper; unobserved kept.
-    assert out[0, 0] == pytest.approx(0.545, abs=1e-6)
-    assert out[0, 1] == pytest.approx(0.425, abs=1e-7)
-    assert out[0, 2] == pytest.approx(0.4)
+def test_variants_are_the_named_rules_besides_the_paper():
+    assert VARIANTS == ("rate",)
+    assert all(UPDATE_RULES[v].name == v for v in VARIANTS)
 
 
 def _wall_frame():
@@ -59,3 +52,17 @@ def test_variant_bad_args():
         VariantEngine(FusionSettings(), K, "nope")
     with pytest.raises(InputError):
         VariantEngine(FusionSettings(rgf=RgfSettings(mode="gate_only")), K, "rate")
+
+
+def test_variant_engine_is_the_engine_with_the_rate_rule():
+    fs = FusionSettings(grid=GridSettings(size_m=6.0))
+    old = VariantEngine(fs, K, "rate")
+    new = CostmapEngine(fs, K, "drm_rgf", rule="rate")
+    assert old.rule is RATE and old.method == "drm_rgf" and old.variant == "rate"
+    depth, T = _wall_frame()
+    rel = np.linspace(0.0, 1.0, 48, dtype=np.float32).reshape(6, 8)
+    for _ in range(8):
+        a, b = old.update(depth, T, rel), new.update(depth, T, rel)
+        np.testing.assert_array_equal(a.occupancy_prob, b.occupancy_prob)
+        np.testing.assert_array_equal(a.costs, b.costs)
+    assert (a.state == 1).sum() > 0

@@ -10,6 +10,6 @@ backend: numba
 join_wait_s: 0.15            # how long a frame waits for its reliability map
 reliability_timeout_s: 1.0   # then: validity gating + slow-down, until maps return
 fusion:
-  rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3}
+  rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3, rule: paper}   # rule: paper (Eq. 3-4) | rate
   hysteresis: {t_on: 0.7, t_off: 0.5}
   grid: {size_m: 12.0, resolution_m: 0.05}

@@ -211,7 +211,7 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
     out += [
         "## Table VI — Fusion-variant ablation under L2 glare",
         "",
-        "The last row is our named variant (`services/fusion/variants.py`, `rate`): reliability scales the "
+        "The last row is our named variant (`services/fusion/rules.py`, rule `rate`): reliability scales the "
         "update rate instead of capping the target (Eq. 3 caps a cell at its mean reliability). The paper's "
         "rule stays the default and is the Weighted+Gate row.",
         "",

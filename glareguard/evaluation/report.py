@@ -309,10 +309,27 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         "",
         "Paper Discussion C proposes it; no paper numbers exist. " + " ".join((SCENES_DOC or "").split()),
         "",
+        *_degraded_table(r["degraded"]),
+    ]
+    if r.get("degraded_oracle"):
+        out += [
+            "The same scenes with the oracle reliability (Eq. 1 from the clean depth) in place of DRM-Net, so "
+            "that the trigger fires where the view really is unreliable:",
+            "",
+            *_degraded_table(r["degraded_oracle"]),
+        ]
+    out += definitions()
+    out += ["## Protocol", "", *[f"- {line}" for line in r["protocol"]], ""]
+    return "\n".join(out)
+
+
+def _degraded_table(rows: dict[str, Any]) -> list[str]:
+    """Markdown rows of the slow-down on/off comparison, one pair of rows per scene, then a blank line."""
+    out = [
         "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time in slow-down (%) | Mean low-R ratio | N |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for sc, row in r["degraded"].items():
+    for sc, row in rows.items():
         for key, label in (("without", "off"), ("with", "on")):
             s = row[key]
             out.append(
@@ -320,22 +337,4 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
                 f"{_f(s['FOR'])} | {_f(s['obstacle_recall'])} | {_f(100 * s['degraded_share'], 1)} | {_f(s['low_ratio_mean'])} | {s['trials']} |"
             )
     out.append("")
-    if r.get("degraded_oracle"):
-        out += [
-            "The same scenes with the oracle reliability (Eq. 1 from the clean depth) in place of DRM-Net, so "
-            "that the trigger fires where the view really is unreliable:",
-            "",
-            "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time in slow-down (%) | Mean low-R ratio | N |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        for sc, row in r["degraded_oracle"].items():
-            for key, label in (("without", "off"), ("with", "on")):
-                s = row[key]
-                out.append(
-                    f"| {sc} | {label} | {_f(s['success'], 1)} | {s['collisions']} | {_f(s['time_to_goal_s'], 1)} | {_f(s['stops_per_10m'], 2)} | "
-                    f"{_f(s['FOR'])} | {_f(s['obstacle_recall'])} | {_f(100 * s['degraded_share'], 1)} | {_f(s['low_ratio_mean'])} | {s['trials']} |"
-                )
-        out.append("")
-    out += definitions()
-    out += ["## Protocol", "", *[f"- {line}" for line in r["protocol"]], ""]
-    return "\n".join(out)
+    return out

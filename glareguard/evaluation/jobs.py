@@ -197,6 +197,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         "replans": res.replans,
         "plan_failures": res.plan_failures,
         "clears": res.clears,
+        "recoveries": res.recoveries,
         "degraded_time_s": res.degraded_time_s,
         "pause_time_s": res.pause_time_s,
         "frames": len(perception.t_fusion_s),

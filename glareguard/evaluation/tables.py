@@ -35,6 +35,7 @@ def as_trial(rec: Record) -> TrialResult:
         degraded_time_s=rec["degraded_time_s"],
         pause_time_s=rec["pause_time_s"],
         trajectory=np.zeros((0, 3)),
+        recoveries=rec.get("recoveries", 0),
     )
 
 
@@ -58,6 +59,7 @@ def summarize(recs: Sequence[Record]) -> dict[str, Any]:
         "time_to_goal_s": _nanmean([t.time_s for t in done]),
         "plr": _nanmean([nav.path_length_ratio(t) for t in done]),
         "clears_per_trial": _nanmean([float(r.get("clears", 0)) for r in recs]),
+        "recoveries_per_trial": _nanmean([float(r.get("recoveries", 0)) for r in recs]),
     }
 
 

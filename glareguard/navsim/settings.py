@@ -51,13 +51,25 @@ class SafetySettings(_Section):
 
 
 class RecoverySettings(_Section):
-    """Nav2's first recovery when planning fails: clear the costmap (ClearEntireCostmap), then replan.
+    """Nav2's recoveries: clear the costmap when planning fails, and a progress checker while driving.
 
-    At most once every ``min_interval_s``; between clears the robot spins in place to re-observe.
+    Plan failure: ClearEntireCostmap at most once every ``min_interval_s``, spinning in place to
+    re-observe between clears. Progress (Nav2's SimpleProgressChecker, same defaults): a robot that
+    has a path but has not moved ``progress_radius_m`` within ``progress_timeout_s`` (for example held
+    by an emergency stop in front of a phantom obstacle) fails its controller; as Nav2's recovery
+    behaviour tree does, the costmap is cleared and the next behaviour of the round robin runs: spin
+    ``spin_rad``, wait ``wait_s``, back up ``backup_m`` at ``backup_speed_mps`` (stopped early when the
+    costmap holds a lethal cell behind). ``progress_timeout_s`` = 0 turns the checker off.
     """
 
     clear_on_plan_failure: bool = True
     min_interval_s: float = Field(5.0, ge=0.0)
+    progress_radius_m: float = Field(0.5, gt=0.0)
+    progress_timeout_s: float = Field(10.0, ge=0.0)
+    spin_rad: float = Field(1.57, gt=0.0)
+    wait_s: float = Field(5.0, ge=0.0)
+    backup_m: float = Field(0.3, ge=0.0)
+    backup_speed_mps: float = Field(0.1, gt=0.0)
 
 
 class SlowdownSettings(_Section):

@@ -9,6 +9,9 @@ Each step of ``dt_s``:
    emergency stop, and every ``replan_period_s`` (Nav2's 1 Hz replanning); when no path exists the
    costmap is cleared (Nav2's ClearEntireCostmap recovery, at most every ``min_interval_s``) and the
    robot spins in place to re-observe (Nav2's spin recovery);
+   a progress checker (Nav2's SimpleProgressChecker) fails a robot that follows a path without moving
+   ``progress_radius_m`` in ``progress_timeout_s``: the costmap is cleared and the next behaviour of
+   Nav2's recovery round robin runs (spin, wait, back up), during which the controller is suspended;
 4. the controller follows the path; with the slow-down policy enabled the trigger caps the speed and each
    rising edge starts a pause with a heading sweep (Discussion C);
 5. the emergency stop zeroes forward speed when a lethal cell appears in the stop box ahead; each
@@ -75,6 +78,7 @@ class TrialResult:
     degraded_time_s: float
     pause_time_s: float
     trajectory: npt.NDArray[np.float64] = field(repr=False)
+    recoveries: int = 0
 
     @property
     def success(self) -> bool:
@@ -85,6 +89,9 @@ class TrialResult:
     def collision(self) -> bool:
         """The footprint touched the true geometry."""
         return self.outcome == "collision"
+
+
+RECOVERY_BEHAVIOURS: tuple[str, ...] = ("spin", "wait", "backup")  # Nav2's round robin, in its order
 
 
 def _sweep_offset(t_s: float, pause_s: float, sweep_rad: float) -> float:
@@ -127,6 +134,12 @@ def run_trial(
     outcome: Outcome = "timeout"
     step = 0
     sweep_rad = math.radians(sd.sweep_deg)
+    rec = settings.recovery
+    recoveries = 0
+    anchor_xy, anchor_t = (pose.x_m, pose.y_m), 0.0
+    behaviour = ""  # the recovery behaviour running now ("" = none)
+    behaviour_left_s = 0.0
+    spin_w = 0.5 * rob.max_yaw_rate_rps
 
     while t < time_limit:
         view = perception.observe(pose)
@@ -163,7 +176,6 @@ def run_trial(
             if cells is None:
                 failures += 1
                 path_cells = path_xy = None
-                rec = settings.recovery
                 if rec.clear_on_plan_failure and t - last_clear_t >= rec.min_interval_s - 1e-9:
                     perception.clear_costmap()
                     clears += 1
@@ -173,8 +185,41 @@ def run_trial(
                 path_cells, path_xy, path_index = cells, frame.centres_of(cells), 0
                 path_xy[-1] = goal_xy_m if len(cells) > 1 else path_xy[-1]
 
+        # Progress checker: only while following a path and no recovery is running.
+        moved_m = math.hypot(pose.x_m - anchor_xy[0], pose.y_m - anchor_xy[1])
+        if path_xy is None or behaviour or moved_m >= rec.progress_radius_m:
+            anchor_xy, anchor_t = (pose.x_m, pose.y_m), t
+        elif rec.progress_timeout_s > 0.0 and t - anchor_t >= rec.progress_timeout_s - 1e-9:
+            behaviour = RECOVERY_BEHAVIOURS[recoveries % len(RECOVERY_BEHAVIOURS)]
+            behaviour_left_s = {
+                "spin": rec.spin_rad / spin_w,
+                "wait": rec.wait_s,
+                "backup": rec.backup_m / rec.backup_speed_mps,
+            }[behaviour]
+            recoveries += 1
+            perception.clear_costmap()
+            clears += 1
+            last_clear_t = t
+            force_replan = True
+
         # Control.
-        if path_xy is None:
+        reverse = recovering = False
+        if behaviour:
+            recovering = True
+            v_cmd, w_cmd = 0.0, 0.0
+            if behaviour == "spin":
+                w_cmd = spin_w
+            elif behaviour == "backup":
+                behind = Pose2D(pose.x_m, pose.y_m, pose.yaw_rad + math.pi)
+                if lethal_ahead(costs, frame, behind, radius, settings.safety.stop_distance_m):
+                    behaviour_left_s = 0.0  # Nav2's BackUp aborts on a collision ahead of its motion
+                else:
+                    reverse = True
+            behaviour_left_s -= dt
+            if behaviour_left_s <= 1e-9:
+                behaviour = ""
+                force_replan = True
+        elif path_xy is None:
             v_cmd, w_cmd = 0.0, 0.5 * rob.max_yaw_rate_rps  # spin to re-observe
         else:
             path_index = nearest_index(path_xy, pose, path_index)
@@ -182,7 +227,7 @@ def run_trial(
             v_cmd, w_cmd = follow(
                 path_xy, pose, path_index, goal_xy_m, cap, settings.controller, rob, costs, frame
             )
-        if pause_left > 1e-9:
+        if pause_left > 1e-9 and not recovering:
             elapsed = sd.pause_s - pause_left
             v_cmd = 0.0
             w_cmd = (
@@ -203,10 +248,12 @@ def run_trial(
         was_stopped = stopped
 
         v, w = limit_command(v_cmd, w_cmd, prev_v, dt, rob)
-        prev_v = v
+        if reverse:
+            v = -rec.backup_speed_mps
+        prev_v = max(v, 0.0)
 
         # Move, checking contact every 5 cm.
-        n_sub = max(1, math.ceil(v * dt / 0.05))
+        n_sub = max(1, math.ceil(abs(v) * dt / 0.05))
         crashed = False
         for _ in range(n_sub):
             nxt = integrate(pose, v, w, dt / n_sub)
@@ -236,4 +283,5 @@ def run_trial(
         degraded_time_s=degraded_time,
         pause_time_s=pause_time,
         trajectory=np.asarray(traj, dtype=np.float64),
+        recoveries=recoveries,
     )

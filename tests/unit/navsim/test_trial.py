@@ -149,3 +149,51 @@ def test_nav_metrics_hand_computed():
     assert math.isnan(nav.stops_per_10m([_trial("timeout", 0.0, 1.0, 0)]))
     with pytest.raises(ValueError):
         nav.paired(a, b[:2])
+
+
+class ViewAnchoredPhantom:
+    """A lethal cell always 0.35 m ahead of the robot (a blob that moves with the view) until the
+    costmap has been cleared ``persist_clears`` times: the emergency stop holds the robot in place."""
+
+    def __init__(self, persist_clears: int) -> None:
+        self.persist_clears = persist_clears
+        self.cleared = 0
+
+    def observe(self, pose: Pose2D) -> CostmapView:
+        costs = np.zeros(FRAME.shape, np.uint8)
+        if self.cleared < self.persist_clears:
+            r, c = FRAME.cell_of(
+                pose.x_m + 0.35 * math.cos(pose.yaw_rad), pose.y_m + 0.35 * math.sin(pose.yaw_rad)
+            )
+            costs[r, c] = 254
+        return CostmapView(costs, FRAME)
+
+    def clear_costmap(self) -> None:
+        self.cleared += 1
+
+
+def test_progress_checker_clears_a_phantom_that_holds_the_robot():
+    res = run_trial(room_collides, START, GOAL, ViewAnchoredPhantom(1), NavSettings(), 5.0)
+    assert res.success
+    assert res.recoveries == 1 and res.clears == 1 and res.stops == 1
+    # Held ~10 s by the stop, a 1.57 rad spin, then the drive: later than a free run (<= 12 s).
+    assert res.time_s > 20.0
+
+
+def test_progress_checker_off_leaves_the_robot_stuck():
+    s = NavSettings.model_validate({"recovery": {"progress_timeout_s": 0.0}})
+    res = run_trial(room_collides, START, GOAL, ViewAnchoredPhantom(1), s, 5.0)
+    assert res.outcome == "timeout" and res.recoveries == 0
+    assert res.distance_m < 0.5
+
+
+def test_recoveries_run_nav2_round_robin_and_back_up():
+    # The phantom survives every clear: spin, wait, back up, spin, ... each after 10 s without progress.
+    res = run_trial(room_collides, START, GOAL, ViewAnchoredPhantom(100), NavSettings(), 5.0)
+    assert res.outcome == "timeout"
+    assert res.recoveries >= 3
+    # The back-up moved the robot against its heading at least once.
+    xy, yaw = res.trajectory[:, :2], res.trajectory[:, 2]
+    step = np.diff(xy, axis=0)
+    along = step[:, 0] * np.cos(yaw[:-1]) + step[:, 1] * np.sin(yaw[:-1])
+    assert along.min() < -0.01

@@ -160,7 +160,7 @@ def corrupt(
             k = spike_map[v, u]
             if k >= 0:
                 off = spike_offset(
-                    spike_values[k], glossy, b, fb / zs, params[P.P_SPIKE_EXP], params[P.P_GLOSSY_GAIN]
+                    spike_values[k], glossy, b, fb / zs, params[P.P_SPIKE_EXP], params[P.P_GLOSSY_GAIN], fb
                 )
                 if c == 0:
                     c = 12

@@ -13,18 +13,31 @@ from __future__ import annotations
 
 from numba import njit
 
+# f b of the native 848 x 480 stream (fx 426 px, 50 mm baseline): offsets are specified at that scale.
+FB_NATIVE_PX_M = 426.0 * 0.050
+
 
 @njit(cache=True, fastmath=True, inline="always")
 def spike_offset(
-    blob_value: float, glossy: float, within: float, disparity_px: float, exponent: float, glossy_gain: float
+    blob_value: float,
+    glossy: float,
+    within: float,
+    disparity_px: float,
+    exponent: float,
+    glossy_gain: float,
+    fb_px_m: float = FB_NATIVE_PX_M,
 ) -> float:
     """Disparity offset (px) of a pixel inside a spike blob; ``within`` in [0, 1] adds a gentle ramp.
 
     The offset scales as ``(d / 10 px) ** exponent``: 0 is a constant disparity error (depth error
     growing with z^2, wrong-dot matches), 1 a constant *relative* depth error (a matching window
-    biased by a fraction of the disparity, as on slanted or partly specular patches). On glossy floors
-    the matcher also pairs dots with the mirror images of nearer objects, so *positive* offsets (too
-    short) are amplified by ``glossy_gain`` there: the source of phantom obstacles."""
+    biased by a fraction of the disparity, as on slanted or partly specular patches). Disparities and
+    offsets are measured at the native 848 x 480 scale, so a stream at another resolution (``fb_px_m``
+    = its f b) has the same depth errors. On glossy floors the matcher also pairs dots with the mirror
+    images of nearer objects, so *positive* offsets (too short) are amplified by ``glossy_gain`` there:
+    the source of phantom obstacles."""
     gain = glossy_gain if (glossy > 0.5 and blob_value > 0.0) else 1.0
-    scale = (disparity_px / 10.0) ** exponent if exponent != 0.0 else 1.0
-    return blob_value * gain * (0.8 + 0.4 * within) * scale
+    s = fb_px_m / FB_NATIVE_PX_M
+    d_native = disparity_px / s
+    scale = (d_native / 10.0) ** exponent if exponent != 0.0 else 1.0
+    return blob_value * gain * (0.8 + 0.4 * within) * scale * s

@@ -48,6 +48,18 @@ def test_spike_offset_exponent() -> None:
     assert spike_offset(-1.0, 1.0, 0.5, 10.0, 1.0, 2.0) == pytest.approx(-1.0)
 
 
+@pytest.mark.parametrize("exponent", [0.0, 0.5, 1.0])
+def test_spike_depth_error_does_not_depend_on_resolution(exponent: float) -> None:
+    # The same surface at 2.5 m in the native stream and at half resolution (f b halved).
+    z = 2.5
+    depths = []
+    for fb in (FB, FB / 2):
+        off = spike_offset(1.5, 0.0, 0.5, fb / z, exponent, 2.0, fb)
+        depths.append(stereo_depth(z, fb, off, 0.0, 0.0, 0.0))
+    assert depths[0] < z
+    assert depths[1] == pytest.approx(depths[0], rel=1e-9)
+
+
 def test_glass_return_modes() -> None:
     # Reflection wins when the glint is bright; else see-through where lf < see; hole next; else the pane.
     assert glass_return(2.0, 5.0, 4.0, 10.0, 0.9, 0.5, 0.3, 0.2, 1.0) == 4.0

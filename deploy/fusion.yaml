@@ -7,7 +7,9 @@ bus:
   connect: ["tcp/127.0.0.1:7447"]
 method: drm_rgf
 backend: numba
-join_wait_s: 0.15            # how long a frame waits for its reliability map
+join_wait_s: 0.15            # the longest a frame waits for its reliability map ...
+join_wait_periods: 2.0       # ... or this many frame periods if shorter; then it is fused without one
+join_wait_min_s: 0.05        # but never less than this
 reliability_timeout_s: 1.0   # then: validity gating + slow-down, until maps return
 fusion:
   rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3, rule: paper}   # rule: paper (Eq. 3-4) | rate

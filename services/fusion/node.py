@@ -1,8 +1,13 @@
-"""The fusion service: joins frames and reliability maps by sequence number, runs the RGF costmap
-engine and publishes the costmap after every fused frame, the degraded ratio and the slow-down trigger.
+"""The fusion service: pairs frames and reliability maps by sequence number, runs the RGF costmap
+engine and publishes a costmap for every source frame, the degraded ratio and the slow-down trigger.
 
-Joining: a frame waits at most ``join_wait_s`` for the map with its ``seq``; frames the reliability
-service skipped (it serves the newest) are dropped and counted once a later pair is fused.
+Pairing (``services.fusion.pairing``): frames are fused in sequence order. A frame whose map is here is
+fused with it; a frame the reliability service skipped (a map for a later frame arrived) or whose map
+is late (it waited ``join_wait_periods`` frame periods, within ``[join_wait_min_s, join_wait_s]``) is fused at once *without*
+reliability, through the same no-reliability path as the fallback below, and counted
+(``frames_without_reliability``, split into ``frames_reliability_skipped`` / ``frames_reliability_late``
+/ ...). Its costmap says ``method: validity_gating`` with ``fallback: false``: one frame without its
+map is not the fallback mode. A map that arrives after its frame was fused is counted (``maps_late``).
 
 Fallback (declared): when no reliability map arrived for ``reliability_timeout_s`` while frames keep
 arriving, the node fuses each
@@ -17,7 +22,6 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any, Literal, Protocol
 
@@ -32,9 +36,18 @@ from glareguard.errors import InputError
 from schemas import codec, keys
 from schemas.messages import Costmap, ReliabilityMap, RgbdFrame, SlowdownTrigger
 from services.fusion.node_settings import FusionServiceSettings
+from services.fusion.pairing import FramePairing, Reason
 
 F32 = npt.NDArray[np.float32]
 FALLBACK_METHOD = "validity_gating"
+# Why a frame was fused without its reliability map -> the counter that counts it.
+WITHOUT_RELIABILITY: dict[Reason, str] = {
+    "skipped": "frames_reliability_skipped",
+    "late": "frames_reliability_late",
+    "fallback": "fallback_frames",
+    "overflow": "frames_pending_overflow",
+    "reset": "frames_stream_reset",
+}
 
 
 class Snapshot(Protocol):
@@ -95,8 +108,9 @@ class FusionNode:
         self._lock = threading.Lock()
         transport.queryable(keys.costmap(rid), self._answer_costmap)
         transport.queryable(keys.slowdown(rid), self._answer_slowdown)
-        self._pending_frames: OrderedDict[int, tuple[RgbdFrame, float, int]] = OrderedDict()
-        self._pending_maps: OrderedDict[int, ReliabilityMap] = OrderedDict()
+        self.pairing: FramePairing[tuple[RgbdFrame, int], ReliabilityMap] = FramePairing(
+            settings.join_wait_s, settings.join_wait_periods, settings.max_pending, settings.join_wait_min_s
+        )
         self._last_map_mono = time.monotonic()  # startup grace: one timeout before falling back
         self._last_frame_mono: float | None = None
         self.fallback = False
@@ -110,9 +124,9 @@ class FusionNode:
             "frames_in",
             "maps_in",
             "costmaps_out",
-            "frames_unjoined",
-            "maps_unjoined",
-            "fallback_frames",
+            "frames_without_reliability",
+            *WITHOUT_RELIABILITY.values(),
+            *self.pairing.counters,
         ):
             self.base.counters[name] = 0
         self.base.counters["fallback_entered"] = 0
@@ -143,11 +157,13 @@ class FusionNode:
                 self.base.count("bad_messages")
                 self.base.log.warning("dropped frame seq %d: intrinsics changed mid-stream", frame.header.seq)
                 continue
-            self._last_frame_mono = time.monotonic()
-            self._pending_frames[frame.header.seq] = (frame, self._last_frame_mono, sample.received_ns)
-            while len(self._pending_frames) > self.settings.max_pending:
-                self._pending_frames.popitem(last=False)
-                self.base.count("frames_unjoined")
+            now = time.monotonic()
+            self._last_frame_mono = now
+            # arrival on the monotonic clock, from the sample's wall-clock arrival (it may have waited)
+            arrived = now - max(0.0, (time.time_ns() - sample.received_ns) / 1e9)
+            self.pairing.add_frame(
+                frame.header.seq, (frame, sample.received_ns), arrived, frame.header.stamp_ns
+            )
 
     def _take_maps(self, samples: list[Sample]) -> None:
         for sample in samples:
@@ -156,20 +172,18 @@ class FusionNode:
             if rm is None:
                 continue
             self._last_map_mono = time.monotonic()
-            self._pending_maps[rm.header.seq] = rm
-            while len(self._pending_maps) > self.settings.max_pending:
-                self._pending_maps.popitem(last=False)
-                self.base.count("maps_unjoined")
+            self.pairing.add_map(rm.header.seq, rm)
 
     # ---- the loop --------------------------------------------------------------------------------
     def step(self, timeout_s: float = 0.05) -> int:
         """Wait up to ``timeout_s`` for input, fuse what is ready; the number of costmaps published."""
-        wait_on = self._frames if (self.fallback or not self._pending_frames) else self._maps
-        first = wait_on.recv(timeout_s)
-        if wait_on is self._frames:
+        if self.fallback or not self.pairing.pending:
+            first = self._frames.recv(timeout_s)
             self._take_frames(([first] if first else []) + self._frames.drain())
             self._take_maps(self._maps.drain())
-        else:
+        else:  # a frame waits for its map: wake for the map or at the frame's deadline
+            until = self.pairing.next_deadline(time.monotonic())
+            first = self._maps.recv(timeout_s if until is None else min(timeout_s, until))
             self._take_maps(([first] if first else []) + self._maps.drain())
             self._take_frames(self._frames.drain())
         now = time.monotonic()
@@ -182,25 +196,11 @@ class FusionNode:
             self._enter_fallback(now)
         elif self.fallback and not stale:
             self._leave_fallback()
-        # joined pairs, oldest first; frames older than a joined one were skipped upstream
-        for seq in sorted(set(self._pending_frames) & set(self._pending_maps)):
-            for older in [s for s in self._pending_frames if s < seq]:
-                del self._pending_frames[older]
-                self.base.count("frames_unjoined")
-            frame, arrived, received_ns = self._pending_frames.pop(seq)
-            rm = self._pending_maps.pop(seq)
-            published += self._fuse(frame, rm, arrived, received_ns)
-        for seq in [s for s in self._pending_maps if self._pending_frames and s < min(self._pending_frames)]:
-            del self._pending_maps[seq]
-            self.base.count("maps_unjoined")
-        # frames that waited too long
-        for seq, (frame, arrived, received_ns) in list(self._pending_frames.items()):
-            if self.fallback:
-                del self._pending_frames[seq]
-                published += self._fuse(frame, None, arrived, received_ns)
-            elif now - arrived > self.settings.join_wait_s:
-                del self._pending_frames[seq]
-                self.base.count("frames_unjoined")
+        # every frame leaves the pairing once, in seq order, with its map or without one
+        for r in self.pairing.release(now, wait_for_maps=not self.fallback):
+            frame, received_ns = r.frame
+            published += self._fuse(frame, r.map, r.arrived, received_ns, r.reason)
+        self.base.counters.update(self.pairing.counters)
         self._publish_slowdown(now)
         # samples the newest-wins buffers overwrote before this loop read them (fusion behind)
         self.base.counters["frames_overwritten"] = self._frames.overwritten
@@ -228,7 +228,14 @@ class FusionNode:
         self.base.log.warning("reliability maps are back: %s", self.settings.method)
         self.base.heartbeat(force=True)
 
-    def _fuse(self, frame: RgbdFrame, rm: ReliabilityMap | None, arrived: float, received_ns: int) -> int:
+    def _fuse(
+        self,
+        frame: RgbdFrame,
+        rm: ReliabilityMap | None,
+        arrived: float,
+        received_ns: int,
+        reason: Reason = "joined",
+    ) -> int:
         seq = frame.header.seq
         if self.engine is None:
             self.intrinsics = frame.intrinsics()
@@ -249,7 +256,8 @@ class FusionNode:
             return 0
         update_ms = (time.perf_counter() - t0) * 1e3
         if rm is None:
-            self.base.count("fallback_frames")
+            self.base.count("frames_without_reliability")
+            self.base.count(WITHOUT_RELIABILITY.get(reason, "fallback_frames"))
             timings = dict(frame.header.timings_ms)
         else:
             timings = {**frame.header.timings_ms, **rm.header.timings_ms}
@@ -265,7 +273,8 @@ class FusionNode:
             occupancy=occupancy_of(snap.costs),
             costs=snap.costs,
             method=FALLBACK_METHOD if rm is None else self.settings.method,
-            fallback=rm is None,
+            # the mode: maps stale for reliability_timeout_s (one frame without its map is not it)
+            fallback=rm is None and self.fallback,
             low_reliability_ratio=float(np.clip(snap.low_reliability_ratio, 0.0, 1.0)),
             degraded=bool(snap.degraded),
         )

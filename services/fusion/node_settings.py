@@ -1,4 +1,4 @@
-"""Settings of the fusion service: bus + robot + the fusion core's settings + join/fallback timing."""
+"""Settings of the fusion service: bus + robot + the fusion core's settings + pairing/fallback timing."""
 
 from __future__ import annotations
 
@@ -19,12 +19,30 @@ class FusionServiceSettings(BaseModel):
     method: str = Field(default="drm_rgf", description="primary method (drm_rgf needs reliability maps)")
     backend: str = Field(default="numba", description="numba (fast) or numpy (reference)")
     join_wait_s: float = Field(
-        default=0.15, gt=0, description="how long a frame waits for its reliability map"
+        default=0.15,
+        gt=0,
+        description="the longest a frame waits for its reliability map before it is fused without one",
+    )
+    join_wait_periods: float = Field(
+        default=2.0,
+        gt=0,
+        description="a frame waits at most this many source frame periods (estimated from capture "
+        "stamps) for its map, capped by join_wait_s",
+    )
+    join_wait_min_s: float = Field(
+        default=0.05,
+        gt=0,
+        description="but at least this long (the reliability stage's own latency), whatever the rate",
     )
     reliability_timeout_s: float = Field(
         default=1.0, gt=0, description="no reliability map for this long: fall back to validity gating"
     )
-    max_pending: int = Field(default=8, ge=1, description="frames/maps held while joining")
+    max_pending: int = Field(
+        default=16,
+        ge=1,
+        description="frames/maps buffered and held while pairing (a stall longer than this many frames "
+        "loses frames: frames_overwritten)",
+    )
     slowdown_period_s: float = Field(
         default=1.0, gt=0, description="re-publish the slow-down state this often"
     )

@@ -1,4 +1,5 @@
-"""Fusion node logic (join by seq, bounded wait, fallback, queryable, bad input) with a fake engine."""
+"""Fusion node logic (pairing by seq, a costmap per frame, fallback, queryable, bad input) with a fake
+engine. The pairing rules themselves are tested in tests/unit/fusion/test_pairing.py."""
 
 from __future__ import annotations
 
@@ -65,22 +66,58 @@ def test_joins_frame_and_map_by_seq_in_either_order() -> None:
     assert {"fusion.update", "fusion.join_wait", "reliability.infer"} <= set(out[0].header.timings_ms)
 
 
-def test_frames_the_reliability_service_skipped_are_dropped_and_counted() -> None:
+def test_frames_the_reliability_service_skipped_are_fused_without_reliability_and_counted() -> None:
     rig = Rig()
     for seq in (1, 2, 3):
         rig.frames.put(codec.encode(frame(seq)))
-    rig.maps.put(codec.encode(rmap(3)))
+    rig.maps.put(codec.encode(rmap(3, 0.2)))
     rig.node.step(0.0)
-    assert [c.header.seq for c in rig.out()] == [3]
-    assert rig.node.base.counters["frames_unjoined"] == 2
+    out = rig.out()
+    # a costmap for every frame, in order; 1 and 2 through the no-reliability path (R = 1)
+    assert [(c.header.seq, c.method, c.fallback) for c in out] == [
+        (1, "validity_gating", False),
+        (2, "validity_gating", False),
+        (3, "drm_rgf", False),
+    ]
+    assert rig.engine.updates == pytest.approx([1.0, 1.0, 51 / 255])
+    assert "reliability.infer" not in out[0].header.timings_ms
+    c = rig.node.base.counters
+    assert (c["frames_without_reliability"], c["frames_reliability_skipped"], c["costmaps_out"]) == (2, 2, 3)
+    assert c["fallback_frames"] == 0 and not rig.node.fallback
+    assert rig.node.base.state == "ok"  # a frame without its map is not the fallback mode
 
 
-def test_a_frame_waits_a_bounded_time_for_its_map() -> None:
+def test_a_frame_whose_map_is_late_is_fused_at_its_deadline_and_the_map_counted() -> None:
     rig = Rig(join_wait_s=0.05)
-    rig.maps.put(codec.encode(rmap(0)))  # reliability is alive
+    rig.frames.put(codec.encode(frame(4)))
+    rig.maps.put(codec.encode(rmap(4)))  # reliability is alive
+    rig.node.step(0.0)
     rig.frames.put(codec.encode(frame(5)))
-    rig.run_until(lambda: rig.node.base.counters["frames_unjoined"] == 1)
-    assert rig.out() == [] and not rig.node.fallback
+    t0 = time.monotonic()
+    rig.run_until(lambda: rig.node.base.counters["frames_reliability_late"] == 1)
+    waited = time.monotonic() - t0
+    assert 0.04 <= waited < 1.0  # its deadline, not the fallback timeout
+    assert [(c.header.seq, c.method) for c in rig.out()] == [(4, "drm_rgf"), (5, "validity_gating")]
+    rig.maps.put(codec.encode(rmap(5)))  # the map arrives after its frame was fused
+    rig.frames.put(codec.encode(frame(6)))
+    rig.maps.put(codec.encode(rmap(6)))
+    rig.run_until(lambda: rig.node.base.counters["costmaps_out"] == 3)
+    assert rig.node.base.counters["maps_late"] == 1 and not rig.node.fallback
+    assert [(c.header.seq, c.method) for c in rig.out()] == [(6, "drm_rgf")]
+
+
+def test_the_deadline_follows_the_source_rate() -> None:
+    rig = Rig(join_wait_s=1.0, join_wait_periods=2.0, join_wait_min_s=0.01)
+    t0 = time.time_ns()
+    rig.maps.put(codec.encode(rmap(0)))
+    for seq in (1, 2, 3):  # stamps 20 ms apart: a 50 Hz source, a 40 ms deadline
+        rig.frames.put(codec.encode(frame(seq, stamp_ns=t0 + seq * 20_000_000)))
+    rig.node.step(0.0)
+    assert rig.node.pairing.deadline_s == pytest.approx(0.04)
+    start = time.monotonic()
+    rig.run_until(lambda: rig.node.base.counters["costmaps_out"] == 3)
+    assert time.monotonic() - start < 0.5  # far below join_wait_s = 1 s
+    assert rig.node.base.counters["frames_reliability_late"] == 3
 
 
 def test_fallback_when_maps_stop_and_recovery_when_they_return() -> None:
@@ -91,7 +128,14 @@ def test_fallback_when_maps_stop_and_recovery_when_they_return() -> None:
     assert [c.fallback for c in rig.out()] == [False]
     rig.feed_frames_until_fallback()  # frames keep coming, maps do not
     rig.node.step(0.0)  # frames still pending when the timeout hit are fused in fallback
-    assert all(c.fallback for c in rig.out())
+    out = rig.out()
+    # before the timeout each frame was fused without reliability at its deadline, then in fallback
+    assert all(c.method == "validity_gating" for c in out)
+    assert out[0].fallback is False and out[-1].fallback is True
+    c = rig.node.base.counters
+    assert c["costmaps_out"] == c["frames_in"]  # none lost
+    assert c["frames_without_reliability"] == c["frames_reliability_late"] + c["fallback_frames"]
+    assert c["frames_without_reliability"] == c["costmaps_out"] - 1 and c["fallback_frames"] >= 1
     rig.frames.put(codec.encode(frame(2000)))
     rig.node.step(0.0)
     out = rig.out()

@@ -26,7 +26,12 @@ _SERVICE = re.compile(r"^[a-z][a-z0-9_\-]{0,31}$")
 CHANNELS: tuple[tuple[str, str, str], ...] = (
     ("rgbd", "RgbdFrame", "RGB-D frames with intrinsics and camera pose, from the source service"),
     ("reliability", "ReliabilityMap", "quantised DRM-Net reliability maps, one per served frame"),
-    ("costmap", "Costmap", "the RGF costmap after every fused frame; a queryable answers with the latest"),
+    (
+        "costmap",
+        "Costmap",
+        "one costmap per source frame (a frame without its reliability map in time is fused with "
+        "validity gating: method validity_gating); a queryable answers with the latest",
+    ),
     ("slowdown", "SlowdownTrigger", "slow-down trigger on every transition and once a second"),
     ("status/{service}", "Heartbeat", "service heartbeats (state, mode, counters)"),
 )

@@ -215,8 +215,14 @@ class Costmap(_Message):
     origin_xy_m: tuple[float, float] = Field(description="world x, y of the outer corner of cell (0, 0)")
     occupancy: WireArray = Field(description="(rows, cols) int8 OccupancyGrid: -1 unknown, 0..100")
     costs: WireArray = Field(description="(rows, cols) uint8 Nav2 costs: 0 free .. 254 lethal, 255 unknown")
-    method: str = Field(description="fusion method that produced this map, e.g. drm_rgf or validity_gating")
-    fallback: bool = Field(default=False, description="true while reliability maps are missing or stale")
+    method: str = Field(
+        description="fusion method that produced this map, e.g. drm_rgf, or validity_gating for a frame "
+        "fused without its reliability map (skipped, late, or in fallback)"
+    )
+    fallback: bool = Field(
+        default=False,
+        description="true while fusion is in fallback: no reliability map for reliability_timeout_s",
+    )
     low_reliability_ratio: float = Field(ge=0.0, le=1.0, allow_inf_nan=False)
     degraded: bool = Field(description="degraded sensing mode (smoothed ratio with on/off hysteresis)")
 

@@ -5,12 +5,14 @@ Definitions (printed into the report):
 
 - end-to-end latency: source capture stamp (host wall clock when the frame is published) -> the costmap
   of that frame received by a subscriber in this (separate) process over Zenoh.
-- dropped frames: frames the source published during the measured window for which no costmap arrived
-  (the reliability service skipping frames when behind, joins that timed out, fallback gaps all count).
+- dropped frames: frames the source published during the measured window for which no costmap arrived.
+- costmaps without reliability: costmaps of frames fusion fused without their reliability map (the
+  reliability service skipped the frame when behind, or its map came after the deadline; fusion's
+  ``frames_without_reliability``), method ``validity_gating``.
 - CPU share: CPU seconds (user + system, all threads) each process used over the window divided by the
   window's wall time; 1.0 = one core fully busy. The host has ``cpu_count`` cores.
-- sustained: at a rate the pipeline drops at most 1 % of frames, none are fused in fallback, and the
-  source keeps >= 97 % of its schedule.
+- sustained: at a rate the pipeline drops or fuses without reliability at most 1 % of frames, none are
+  fused in fallback, and the source keeps >= 97 % of its schedule.
 """
 
 from __future__ import annotations
@@ -30,8 +32,11 @@ from rich.table import Table
 DEFINITIONS = {
     "end_to_end_ms": "source capture stamp -> costmap received by a subscriber in another process over Zenoh",
     "dropped": "frames published in the window without a costmap received for them",
+    "costmaps_without_reliability": "costmaps fused without their frame's reliability map (method "
+    "validity_gating: skipped by the reliability service or its map late)",
     "cpu_share": "process CPU seconds (user+system, all threads) / window wall seconds; 1.0 = one core",
-    "sustained": "drop rate <= 1 %, no fallback costmaps, source achieved >= 97 % of the target rate",
+    "sustained": "dropped + costmaps without reliability <= 1 %, no fallback costmaps, source achieved "
+    ">= 97 % of the target rate",
 }
 
 
@@ -80,9 +85,10 @@ def measure(
 
     from schemas import codec
     from schemas.messages import Costmap
+    from services.fusion.node import FALLBACK_METHOD
 
     names = [n for n in sup.opts.services if n in sup.children]
-    rx: list[tuple[int, float, bool, dict[str, float]]] = []
+    rx: list[tuple[int, float, bool, dict[str, float], bool]] = []
 
     def take() -> None:
         for s in sub.drain():
@@ -93,6 +99,7 @@ def measure(
                     (s.received_ns - cm.header.stamp_ns) / 1e6,
                     cm.fallback,
                     cm.header.timings_ms,
+                    cm.method == FALLBACK_METHOD,
                 )
             )
 
@@ -162,6 +169,7 @@ def measure(
         "dropped": dropped,
         "drop_rate": round(dropped / expected, 5) if expected and dropped is not None else None,
         "fallback_costmaps": sum(1 for r in in_window if r[2]),
+        "costmaps_without_reliability": sum(1 for r in in_window if r[4]),
         "reliability_skipped": skipped1 - skipped0,
         "source_late_frames": late1 - late0,
         "source_achieved_hz": round(published_rate, 2),
@@ -174,7 +182,7 @@ def measure(
     result["sustained"] = bool(
         expected
         and dropped is not None
-        and dropped <= 0.01 * expected
+        and dropped + result["costmaps_without_reliability"] <= 0.01 * expected
         and result["fallback_costmaps"] == 0
         and published_rate >= 0.97 * rate_hz
     )
@@ -186,13 +194,14 @@ def _wait_ready(sup: Any, sub: Any, timeout_s: float) -> None:
     from glareguard.errors import ServiceError
     from schemas import codec
     from schemas.messages import Costmap
+    from services.fusion.node import FALLBACK_METHOD
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for name, code in sup.poll():
             raise ServiceError(f"service {name} exited with code {code}: {sup.last_log_line(name)}")
         s = sub.recv(timeout_s=0.2)
-        if s is not None and not codec.decode(s.payload, Costmap).fallback:
+        if s is not None and codec.decode(s.payload, Costmap).method != FALLBACK_METHOD:
             return
     raise ServiceError(f"the pipeline did not produce a drm_rgf costmap within {timeout_s:.0f} s")
 

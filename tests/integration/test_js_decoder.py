@@ -57,9 +57,11 @@ def test_nodejs_decodes_a_costmap_from_zenoh(router_endpoint: str, tmp_path: Pat
                 seq[0] += 1
                 got = sub.recv(timeout_s=0.5)
                 # the wall's cells cross T_on after a few frames (p: 0.5 -> 0.575 -> ... -> >= 0.7)
-                if got is None or not np.any(codec.decode(got.payload, Costmap).costs == 254):
+                if got is None:
                     return None
-                return got
+                cm = codec.decode(got.payload, Costmap)
+                # a frame whose map came after the deadline is fused without it (validity_gating)
+                return got if cm.method == "drm_rgf" and np.any(cm.costs == 254) else None
 
             sample = wait_for(publish_pair, 30.0, "a costmap with the wall from the fusion node")
         finally:

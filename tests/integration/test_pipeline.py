@@ -27,6 +27,17 @@ from tests.integration.conftest import free_port, wait_for
 RID = "itest"
 
 
+def _next_drm_rgf(sub: Any, timeout_s: float, what: str) -> Costmap:
+    """The next costmap fused with its reliability map (one whose map was skipped or late is not)."""
+
+    def take() -> Costmap | None:
+        s = sub.recv(timeout_s=0.5)
+        cm = None if s is None else codec.decode(s.payload, Costmap)
+        return cm if cm is not None and cm.method == "drm_rgf" else None
+
+    return wait_for(take, timeout_s, what)
+
+
 def _health(base: str) -> tuple[int, dict[str, Any]]:
     try:
         r = httpx.get(f"{base}/health", timeout=2.0)
@@ -60,8 +71,7 @@ def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path, model
         # a subscriber in another process (this one) receives costmaps on the documented key
         with ZenohTransport(BusSettings(mode="peer", connect=[router])) as bus:
             sub = bus.subscribe(keys.costmap(RID), capacity=64)
-            first = wait_for(lambda: sub.recv(timeout_s=0.5), 10.0, "a costmap over zenoh")
-            cm = codec.decode(first.payload, Costmap)
+            cm = _next_drm_rgf(sub, 10.0, "a drm_rgf costmap over zenoh")
             assert cm.header.robot_id == RID and cm.method == "drm_rgf" and not cm.fallback
             assert cm.shape == (240, 240) and cm.resolution_m == 0.05
             late = bus.query(keys.costmap(RID), timeout_s=2.0)  # a late joiner asks for the latest
@@ -124,9 +134,7 @@ def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path, model
             sup.spawn("reliability")
             wait_for(lambda: _health(base)[0] == 200, 90.0, "/health 200 after restart")
             sub.drain()
-            back = codec.decode(
-                wait_for(lambda: sub.recv(timeout_s=0.5), 5.0, "costmap after restart").payload, Costmap
-            )
+            back = _next_drm_rgf(sub, 5.0, "a drm_rgf costmap after restart")
             assert not back.fallback and back.method == "drm_rgf"
             slow = httpx.get(f"{base}/slowdown", timeout=2.0).json()
             reasons = [t["reason"] for t in slow["transitions"]]

@@ -160,6 +160,7 @@ def measure(
         for k, v in r[3].items():
             stages.setdefault(k, []).append(v)
     published_rate = (expected / (wall + 1e-9)) if expected else 0.0
+    without_reliability = len({r[0] for r in in_window if r[4]})
     result = {
         "rate_hz": rate_hz,
         "window_s": round(wall, 3),
@@ -169,7 +170,7 @@ def measure(
         "dropped": dropped,
         "drop_rate": round(dropped / expected, 5) if expected and dropped is not None else None,
         "fallback_costmaps": sum(1 for r in in_window if r[2]),
-        "costmaps_without_reliability": sum(1 for r in in_window if r[4]),
+        "costmaps_without_reliability": without_reliability,
         "reliability_skipped": skipped1 - skipped0,
         "source_late_frames": late1 - late0,
         "source_achieved_hz": round(published_rate, 2),
@@ -182,7 +183,7 @@ def measure(
     result["sustained"] = bool(
         expected
         and dropped is not None
-        and dropped + result["costmaps_without_reliability"] <= 0.01 * expected
+        and dropped + without_reliability <= 0.01 * expected
         and result["fallback_costmaps"] == 0
         and published_rate >= 0.97 * rate_hz
     )

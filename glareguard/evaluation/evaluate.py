@@ -36,7 +36,10 @@ PROTOCOL = (
     "touched the true geometry (glass included). Emergency stop = a lethal cell in the footprint-wide box "
     "up to 0.3 m ahead while driving forward; each transition into it counts once.",
     "When no path exists the navigation costmap is cleared (Nav2's ClearEntireCostmap recovery, at most "
-    "every 5 s) and the robot spins; costmap metrics score a second, never-cleared copy of the method's map.",
+    "every 5 s) and the robot spins; a robot that follows a path without moving 0.5 m in 10 s (Nav2's "
+    "SimpleProgressChecker, e.g. held by an emergency stop) gets the costmap cleared and the next recovery "
+    "of Nav2's round robin (spin 90 deg, wait 5 s, back up 0.3 m). Costmap metrics score a second, "
+    "never-cleared copy of the method's map.",
     "PLR denominator = the distance the same robot drives on the true-geometry costmap (an ideal sensor).",
     "RGF gate tau_R = 0.3 (the paper's fixed value) in every table; the model's own validation-chosen "
     "tau_R is reported and gets its own Table VII row.",

@@ -91,8 +91,10 @@ def init_cmd(
     mtls: Annotated[bool, typer.Option(help="require client certificates on TLS links")] = False,
     lease_ms: Annotated[int, typer.Option(help="zenoh lease of every link")] = 4000,
 ) -> None:
-    """Make certificates, passwords and every router/client zenoh config of a robot + edge deployment."""
+    """Make certificates, passwords and every router/client zenoh config of a robot + edge deployment,
+    and the edge monitor's robot list (edge-monitor.env: one monitor for every robot)."""
     from glareguard.deploy.certs import HostSpec, make_dev_pki
+    from glareguard.deploy.edge_monitor import write_monitor_env
     from glareguard.deploy.zenoh_config import DeploymentPlan, EdgeHost, RobotHost, host_specs, render_all
     from glareguard.errors import ConfigError
 
@@ -114,6 +116,7 @@ def init_cmd(
     )
     make_dev_pki(plan.tls_dir, [HostSpec.parse(f"{n}={','.join(a)}") for n, a in host_specs(plan)])
     written = render_all(plan)
+    written["edge-monitor-env"] = write_monitor_env(plan)
     (root / "plan.json").write_text(plan.model_dump_json(indent=2) + "\n", encoding="utf-8")
     table = Table(title=f"glareguard deployment in {root}")
     table.add_column("config")
@@ -381,6 +384,12 @@ def soak_cmd(
         f"edge: {edge['costmaps']} costmaps, {edge['seq'].get('missing')} missing in "
         f"{edge['seq'].get('gap_events')} gaps, e2e p50 {lat.get('p50')} ms p99 {lat.get('p99')} ms; "
         f"checks {report['checks']}"
+    )
+    window = report["window"]
+    console.print(
+        f"fusion: {window['costmaps_fused']} costmaps for {window['frames_published']} frames published, "
+        f"{window['frames_without_reliability']} fused without a reliability map "
+        f"{window['without_reliability_by_reason']}; load average {report['load_average']}"
     )
     console.print(f"wrote {out} (logs in {folder / 'logs'})")
 

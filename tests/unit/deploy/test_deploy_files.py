@@ -50,6 +50,7 @@ def test_there_is_a_unit_per_service_and_router() -> None:
         "glareguard-source.service",
         "glareguard-reliability.service",
         "glareguard-fusion.service",
+        "glareguard-monitor.service",
         "glareguard-monitor@.service",
         "glareguard-compactor.service",
     }
@@ -89,9 +90,36 @@ def test_targets_pull_in_their_hosts_units() -> None:
         "glareguard-reliability.service",
         "glareguard-fusion.service",
     }
+    # the edge: its router and the one monitor for every robot (the per-robot template is an option)
     assert _unit(SYSTEMD / "glareguard-edge.target")["Unit"]["Wants"].split() == [
-        "glareguard-edge-router.service"
+        "glareguard-edge-router.service",
+        "glareguard-monitor.service",
     ]
+
+
+def _sets(unit_name: str) -> list[str]:
+    argv = shlex.split(_unit(SYSTEMD / unit_name)["Service"]["ExecStart"].replace("\\\n", " "))
+    return [argv[i + 1] for i, a in enumerate(argv) if a == "--set"]
+
+
+def test_the_fleet_monitor_watches_every_robot_of_edge_monitor_env() -> None:
+    from glareguard.deploy.edge_monitor import ENV_FILE
+
+    unit = _unit(SYSTEMD / "glareguard-monitor.service")
+    files = (SYSTEMD / "glareguard-monitor.service").read_text().splitlines()
+    # the robot list is required (no '-'): a monitor that watches nobody must not start silently
+    assert f"EnvironmentFile=/etc/glareguard/{ENV_FILE}" in files
+    sets = _sets("glareguard-monitor.service")
+    assert "robot_ids=${GLAREGUARD_ROBOT_IDS}" in sets and "port=${MONITOR_PORT}" in sets
+    assert not any(s.startswith("robot_id=") for s in sets)
+    assert "bus.config_file=${GLAREGUARD_ROOT}/zenoh/edge-monitor.json5" in sets
+    assert unit["Install"]["WantedBy"] == "glareguard-edge.target"
+    # the per-robot template stays available, one robot per instance
+    template = _sets("glareguard-monitor@.service")
+    assert (
+        "robot_id=%i" in template
+        and "bus.config_file=${GLAREGUARD_ROOT}/zenoh/edge-monitor.json5" in template
+    )
 
 
 def test_jetson_profile_asks_for_tensorrt_then_cuda_then_cpu() -> None:

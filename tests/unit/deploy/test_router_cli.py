@@ -79,6 +79,34 @@ def test_deploy_init_renders_everything(tmp_path: Path) -> None:
     assert plan["robots"][0]["robot_id"] == "r1"
 
 
+def test_deploy_init_writes_one_edge_monitor_for_every_robot(tmp_path: Path) -> None:
+    from glareguard.deploy.edge_monitor import read_env
+    from glareguard.launch.service import load_service_settings
+
+    result = runner.invoke(
+        app,
+        ["deploy", "init", "--root", str(tmp_path), "--robot", "r1=10.0.0.5", "--robot", "r2=10.0.0.6",
+         "--edge", "edge=10.0.0.9"],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    env = read_env(tmp_path / "edge-monitor.env")
+    assert env == {"GLAREGUARD_ROBOT_IDS": "[r1,r2]", "MONITOR_PORT": "8080"}
+    # what glareguard-monitor.service passes: --set robot_ids=${GLAREGUARD_ROBOT_IDS}
+    deploy = Path(__file__).resolve().parents[3] / "deploy"
+    settings = load_service_settings(
+        "monitor",
+        deploy / "monitor.yaml",
+        [f"robot_ids={env['GLAREGUARD_ROBOT_IDS']}", "bus.config_file=null"],
+    )
+    assert settings.robot_ids == ["r1", "r2"] and settings.robot_id == "r1"
+    # and the edge monitor's zenoh user may read every robot of the plan
+    edge = json.loads((tmp_path / "zenoh" / "edge-router.json5").read_text())
+    rules = [r for r in edge["access_control"]["rules"] if r["id"].startswith("monitor.")]
+    assert rules
+    for rule in rules:
+        assert {k.split("/")[1] for k in rule["key_exprs"]} == {"r1", "r2"}, rule
+
+
 def test_deploy_init_needs_a_robot(tmp_path: Path) -> None:
     result = runner.invoke(app, ["deploy", "init", "--root", str(tmp_path)])
     assert result.exit_code != 0

@@ -6,7 +6,12 @@ for ``duration_s``; every ``sample_s`` the RSS of every process is sampled. The 
 process, RSS at the start and end of the window and its growth in %, the sequence gaps at the edge
 subscriber (every missing number, whether lost on the link or skipped upstream by a busy service:
 the services' own skip counters from the monitor's /health are reported beside them) and end-to-end
-latency percentiles at the edge and on the robot.
+latency percentiles at the edge and on the robot. The services' counters (from the monitor's
+/health) are read at the start and the end of the window and reported as deltas: frames the source
+published, costmaps fusion made, and how many of them fusion fused without a reliability map
+(``frames_without_reliability``: the reliability service skipped the frame or its map was late), so
+a costmap for every frame never hides frames that went without DRM-Net. The host's load average is
+recorded before the services start, at the start of the window and at its end.
 
 Pass criteria of the issue: zero sequence gaps at the subscriber, RSS growth under 5 % per service,
 latency p99 reported. The command reports; it does not hide a failed criterion.
@@ -16,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -54,6 +60,7 @@ def _rss(h: MultiHost) -> dict[str, int]:
 
 def run_soak(work: Path, opts: SoakOptions, progress: Callable[[float, str], None]) -> dict[str, Any]:
     """Run the soak in ``work`` (configs, logs, stats); returns the report."""
+    load_before = _load()
     sets: dict[str, list[str]] = {"fusion": ["reliability_timeout_s=1.0"]}
     if opts.model is not None:
         sets["reliability"] = [f"model_path={opts.model}"]
@@ -112,6 +119,8 @@ def run_soak(work: Path, opts: SoakOptions, progress: Callable[[float, str], Non
             "soak watcher",
         )
         rss_series: list[dict[str, Any]] = [{"t_s": 0.0, "rss": _rss(h)}]
+        counters_start = _counters(h.edge().get("health") or {})
+        load_start = _load()
         t0 = time.monotonic()
         next_sample = t0 + opts.sample_s
         while (elapsed := time.monotonic() - t0) < opts.duration_s:
@@ -121,13 +130,38 @@ def run_soak(work: Path, opts: SoakOptions, progress: Callable[[float, str], Non
                 rss_series.append({"t_s": round(elapsed, 1), "rss": _rss(h)})
             time.sleep(0.5)  # sampling cadence of the soak loop
         rss_series.append({"t_s": round(time.monotonic() - t0, 1), "rss": _rss(h)})
+        load_end = _load()
         health = h.edge().get("health") or {}
         exited = h.exited()  # before stopping the soak's own watchers, which would count as exits
         watcher.stop()
         robot_watcher.stop()
         edge = (_stats(soak_stats) or {}).get("robots", {}).get(rid, {})
         robot = (_stats(robot_stats) or {}).get("robots", {}).get(rid, {})
-    return _report(opts, rss_series, edge, robot, health, exited)
+    load = {"before_start": load_before, "window_start": load_start, "window_end": load_end}
+    return _report(opts, rss_series, edge, robot, health, exited, counters_start, load)
+
+
+def _load() -> list[float]:
+    """The host's 1, 5 and 15 minute load averages."""
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def _counters(health: dict[str, Any]) -> dict[str, dict[str, int]]:
+    return {n: dict(e.get("counters") or {}) for n, e in (health.get("services") or {}).items()}
+
+
+def _window_counters(
+    start: dict[str, dict[str, int]], end: dict[str, dict[str, int]]
+) -> dict[str, dict[str, int]]:
+    """Per service, counter at the end of the window minus at its start (a restarted service's
+    counters start again at 0: then the end value itself)."""
+    out: dict[str, dict[str, int]] = {}
+    for service, now in end.items():
+        before = start.get(service, {})
+        out[service] = {
+            k: (v - before.get(k, 0)) if v >= before.get(k, 0) else v for k, v in sorted(now.items())
+        }
+    return out
 
 
 def _stats(path: Path) -> dict[str, Any] | None:
@@ -143,6 +177,8 @@ def _report(
     robot: dict[str, Any],
     health: dict[str, Any],
     exited: dict[str, int | None],
+    counters_start: dict[str, dict[str, int]] | None = None,
+    load: dict[str, list[float]] | None = None,
 ) -> dict[str, Any]:
     first, last = rss_series[0]["rss"], rss_series[-1]["rss"]
     rss = {}
@@ -155,7 +191,9 @@ def _report(
             "max_mb": max(s["rss"].get(name, 0) for s in rss_series) / 2**20,
         }
     seq = edge.get("seq", {})
-    counters = {n: e.get("counters", {}) for n, e in (health.get("services") or {}).items()}
+    counters = _counters(health)
+    window = _window_counters(counters_start or {}, counters)
+    fusion = window.get("fusion", {})
     checks = {
         "zero_seq_gaps_at_edge": seq.get("missing") == 0,
         "rss_growth_under_limit": all(
@@ -187,9 +225,31 @@ def _report(
             if robot.get("seq") is None or seq.get("missing") is None
             else int(seq["missing"]) - int(robot["seq"].get("missing", 0))
         ),
+        "window": {
+            "frames_published": window.get("source", {}).get("frames_out"),
+            "costmaps_fused": fusion.get("costmaps_out"),
+            "frames_without_reliability": fusion.get("frames_without_reliability"),
+            "without_reliability_by_reason": {
+                k: v
+                for k, v in fusion.items()
+                if k
+                in (
+                    "frames_reliability_skipped",
+                    "frames_reliability_late",
+                    "fallback_frames",
+                    "frames_pending_overflow",
+                    "frames_stream_reset",
+                )
+            },
+            "maps_late": fusion.get("maps_late"),
+            "reliability_frames_skipped": window.get("reliability", {}).get("frames_skipped"),
+            "fusion_frames_overwritten": fusion.get("frames_overwritten"),
+        },
+        "load_average": load or {},
         "rss": rss,
         "rss_series": rss_series,
         "service_counters": counters,
+        "service_counters_window": window,
         "health_at_end": health.get("status"),
         "exited": exited,
     }

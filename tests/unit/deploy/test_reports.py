@@ -84,3 +84,38 @@ def test_soak_report_growth_and_checks() -> None:
         "rss_growth_under_limit": False,
         "no_process_exited": False,
     }
+
+
+def test_soak_report_window_counters_and_load() -> None:
+    series: list[dict[str, Any]] = [{"t_s": 0.0, "rss": {"fusion": 1}}, {"t_s": 1.0, "rss": {"fusion": 1}}]
+    start = {
+        "source": {"frames_out": 600},
+        "fusion": {"costmaps_out": 590, "frames_without_reliability": 7, "frames_reliability_skipped": 5},
+        "reliability": {"frames_skipped": 9},
+    }
+    end = {
+        "services": {
+            "source": {"counters": {"frames_out": 18600}},
+            "fusion": {
+                "counters": {
+                    "costmaps_out": 18590,
+                    "frames_without_reliability": 107,
+                    "frames_reliability_skipped": 95,
+                    "frames_reliability_late": 10,
+                    "maps_late": 4,
+                }
+            },
+            "reliability": {"counters": {"frames_skipped": 3}},  # restarted: counts from 0 again
+        }
+    }
+    load = {"before_start": [1.0, 1.0, 1.0], "window_start": [2.0, 1.5, 1.1], "window_end": [2.2, 2.1, 1.9]}
+    rep = _report(SoakOptions(), series, {"seq": {"missing": 0}}, {}, end, {}, start, load)
+    w = rep["window"]
+    assert (w["frames_published"], w["costmaps_fused"]) == (18000, 18000)
+    assert w["frames_without_reliability"] == 100
+    assert w["without_reliability_by_reason"] == {
+        "frames_reliability_skipped": 90,
+        "frames_reliability_late": 10,
+    }
+    assert w["maps_late"] == 4 and w["reliability_frames_skipped"] == 3
+    assert rep["load_average"] == load

@@ -3,9 +3,11 @@
 ``MultiHost`` renders a deployment (certificates, passwords, router and client configs) into a
 folder, then starts, in the robot namespace, the robot router and the source, reliability and fusion
 services (clients of that router over loopback) and, in the edge namespace, the edge router (which
-dials the robot router over TLS across the veth), the monitor (HTTP on the edge's loopback) and a
-costmap watcher (``glareguard deploy watch``) that also polls the monitor's ``/health``. A second
-watcher on the robot side shows what the robot itself sees while the link is down.
+dials the robot router over TLS across the veth), the one edge monitor watching every robot of the
+plan (``robot_ids``, HTTP on the edge's loopback, as the shipped ``glareguard-monitor.service`` runs
+it) and a costmap watcher (``glareguard deploy watch``) that also polls the monitor's fleet
+``/health``. A second watcher on the robot side shows what the robot itself sees while the link is
+down.
 
 Every process is ``python -m glareguard ...`` started through ``ip netns exec``; its log is in the
 log folder. The multi-host test, the soak command and the fleet bench are built on it.
@@ -13,6 +15,7 @@ log folder. The multi-host test, the soak command and the fleet bench are built 
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from collections.abc import Callable
@@ -101,7 +104,9 @@ class MultiHost:
                 f"sim.prerender_frames={o.prerender_frames}",
             ]
         if name == "monitor":
-            sets += ["host=127.0.0.1", f"port={o.monitor_port}"]
+            # one monitor for the whole fleet: every robot of the plan (the first is the default)
+            robots = ",".join(r.robot_id for r in self.plan.robots)
+            sets += [f"robot_ids=[{robots}]", "host=127.0.0.1", f"port={o.monitor_port}"]
         sets += o.service_sets.get(name, [])
         for s in sets:
             argv += ["--set", s]
@@ -193,6 +198,26 @@ class MultiHost:
 
     def robot_view(self, stats: dict[str, Any]) -> dict[str, Any]:
         return dict(stats.get("robots", {}).get(self.opts.robot_id, {}))
+
+    def monitor_get(self, path: str, timeout_s: float = 10.0) -> tuple[int, Any]:
+        """GET ``path`` (e.g. ``/robots``) from the edge monitor, inside the edge namespace:
+        (HTTP status, decoded JSON body); (0, error text) when it cannot be reached."""
+        code = (
+            "import json, sys, urllib.error, urllib.request\n"
+            "try:\n"
+            "    r = urllib.request.urlopen(sys.argv[1], timeout=5)\n"
+            "    print(json.dumps([r.status, json.load(r)]))\n"
+            "except urllib.error.HTTPError as e:\n"
+            "    print(json.dumps([e.code, json.load(e)]))\n"
+            "except OSError as e:\n"
+            "    print(json.dumps([0, str(e)]))\n"
+        )
+        url = f"http://127.0.0.1:{self.opts.monitor_port}{path}"
+        done = self.pair.run(self.pair.edge_ns, [self.opts.python, "-c", code, url], timeout_s=timeout_s)
+        if done.returncode != 0:
+            return 0, done.stderr.strip()
+        status, body = json.loads(done.stdout.strip().splitlines()[-1])
+        return int(status), body
 
     def logs(self, chars: int = 1500) -> str:
         return "\n".join(f"--- {n} (alive={p.alive()})\n{p.log_tail(chars)}" for n, p in self.procs.items())

@@ -1,13 +1,15 @@
 """Robot and edge hosts made with network namespaces, joined by a veth, all links between them TLS.
 
 Robot namespace: robot router, source (simulator), reliability (DRM-Net, ONNX Runtime), fusion, and a
-robot-side costmap watcher. Edge namespace: edge router (dials the robot router over TLS), monitor
-(HTTP on the edge's loopback) and a costmap watcher that counts sequence gaps and polls /health.
+robot-side costmap watcher. Edge namespace: edge router (dials the robot router over TLS), the one
+fleet monitor (every robot of the plan; HTTP on the edge's loopback) and a costmap watcher that counts
+sequence gaps and polls /health.
 
 Two stand-alone tests first (namespace clean-up; the mTLS option: costmaps flow, a client with a
 password but no certificate is refused). Then the tests run in file order on one deployment (module
 fixture) and each leaves it healthy:
-costmaps reach the edge; the edge monitor reports the robot's services; security (no credentials,
+costmaps reach the edge; the edge monitor reports the robot's services; the one edge monitor watches
+every robot of the deployment (``/robots``); security (no credentials,
 plain TCP to the TLS port, the monitor's credentials forging a costmap); then the faults: link down
 15 s, robot router killed and restarted, reliability service killed and restarted. Sequence gaps at
 the edge subscriber are measured per phase and printed in the report at the end (``-s`` or ``-rA``).
@@ -186,6 +188,34 @@ def test_edge_monitor_reports_the_robot_services(deployment: MultiHost) -> None:
         entry = body["services"][name]
         assert entry["alive"] and entry["healthy"] and entry["state"] == "ok", (name, entry)
     assert body["fallback"] is False
+    # fusion publishes a costmap for every frame and says how many went without a reliability map
+    counters = body["services"]["fusion"]["counters"]
+    assert counters["costmaps_out"] > 0 and counters["frames_without_reliability"] >= 0
+
+
+def test_one_edge_monitor_watches_every_robot_of_the_deployment(deployment: MultiHost) -> None:
+    """The harness runs the default edge layout: one monitor for the fleet (robot_ids = every robot
+    of the plan), not one per robot. The harness has one robot host, so the test checks that robot
+    and an id that is not in the deployment."""
+    h = deployment
+    fleet = [r.robot_id for r in h.plan.robots]
+    assert fleet == [RID]
+    argv = h.procs["monitor"].argv
+    assert f"robot_ids=[{','.join(fleet)}]" in argv
+    assert [n for n in h.procs if n.startswith("monitor")] == ["monitor"]
+    status, robots = h.monitor_get("/robots")
+    assert status == 200, robots
+    assert robots["default"] == RID and sorted(robots["robots"]) == sorted(fleet)
+    entry = robots["robots"][RID]
+    assert entry["healthy"] is True and entry["stale"] is False and entry["fallback"] is False, entry
+    assert entry["costmap_age_s"] is not None and entry["costmap_age_s"] < 2.0
+    # the fleet /health (what the watcher polls) covers the same robots
+    body = health(h)
+    assert sorted(body["robots"]) == sorted(fleet) and body["unhealthy_robots"] == []
+    # a robot that is not in the deployment is not watched: 404 naming the watched ones
+    status, missing = h.monitor_get("/health?robot=robot-absent")
+    assert status == 404 and missing["robots"] == fleet, missing
+    assert "robot-absent" not in robots["robots"]
 
 
 def _probe(h: MultiHost, *args: str) -> dict[str, Any]:
@@ -317,7 +347,8 @@ def test_robot_router_killed_and_restarted(deployment: MultiHost) -> None:
 
 def test_reliability_killed_fusion_falls_back_and_recovers(deployment: MultiHost) -> None:
     h = deployment
-    edge_before = edge_view(h)
+    edge_before, robot_before = edge_view(h), robot_side(h)
+    fusion_before = health(h)["services"]["fusion"]["counters"]
     h.procs["reliability"].popen.send_signal(signal.SIGKILL)
     h.procs["reliability"].popen.wait(10)
     t0 = time.monotonic()
@@ -336,9 +367,26 @@ def test_reliability_killed_fusion_falls_back_and_recovers(deployment: MultiHost
         lambda: healthy(h) and health(h).get("fallback") is False, 60.0, "recovery after restart", h
     )
     assert set(h.exited()) == set(), h.exited()
+    # Fusion made a costmap for every frame throughout: the frames before the fallback timeout (each
+    # fused without reliability at its deadline), in fallback, and around the restart. The robot-side
+    # subscriber has no link in between, so any gap there would be a frame fusion did not publish.
+    end = last_seq(robot_side(h))
+    poll(lambda: last_seq(robot_side(h)) >= end + 3, 10.0, "costmaps on the robot after recovery", h)
+    robot_gaps = gap_delta(robot_before, robot_side(h))
+    assert robot_gaps["missing"] == 0 and robot_gaps["resets"] == 0, robot_gaps
+    fusion_after = health(h)["services"]["fusion"]["counters"]
+    without = {
+        k: fusion_after[k] - fusion_before.get(k, 0)
+        for k in ("frames_without_reliability", "frames_reliability_late", "fallback_frames")
+    }
+    assert without["fallback_frames"] > 0 and without["frames_without_reliability"] >= sum(
+        without[k] for k in ("frames_reliability_late", "fallback_frames")
+    )
     REPORT["reliability_kill"] = {
         "degraded_after_s": round(degraded_s, 2),
         "recovered_after_restart_s": round(recover_s, 2),
         "edge_seq_gaps": gap_delta(edge_before, edge_view(h)),
+        "robot_seq_gaps": robot_gaps,
+        "fusion_frames_without_reliability": without,
         "since_kill_s": round(time.monotonic() - t0, 2),
     }

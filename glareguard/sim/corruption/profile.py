@@ -139,7 +139,7 @@ _BASE: dict[str, GlareProfile] = {
         hole_blobs=BlobParams(rate=4.0, mean_life=9.0, r_min_px=12.0, alpha=1.8),
     ),
     "L2": GlareProfile(
-        glossy_gain=3.0,
+        glossy_gain=1.5,
         led=1.3,
         window=1.0,
         sun=1.6,
@@ -157,14 +157,17 @@ _BASE: dict[str, GlareProfile] = {
         sun_hole_t=0.25,
         speckle_p=0.3,
         sun_sigma=6.0,
-        spike_exponent=1.0,
+        # Severe glare: wrong-dot matches across the disparity search, a constant offset in pixels
+        # (depth error growing with z^2, so far surfaces fold into the free space in front of them),
+        # over fewer, larger regions than at L1.
+        spike_exponent=0.0,
         spike_blobs=BlobParams(
-            rate=24.0,
+            rate=9.0,
             mean_life=10.0,
-            r_min_px=14.0,
+            r_min_px=28.0,
             alpha=1.8,
             p_positive=0.85,
-            value_scale=2.0,
+            value_scale=3.5,
             value_sigma=1.0,
         ),
         hole_blobs=BlobParams(rate=8.0, mean_life=10.0, r_min_px=14.0, alpha=1.8),

@@ -24,6 +24,7 @@ from glareguard.evaluation.perception import SimPerception, scene_fusion_setting
 from glareguard.evaluation.region import align
 from glareguard.evaluation.scenes import build_scene
 from glareguard.navsim.goals import inflation_for, make_start_goals, reference_costmap
+from glareguard.navsim.robot import Pose2D
 from glareguard.navsim.settings import NavSettings, SlowdownSettings
 from glareguard.navsim.trial import CostmapView, Perception, run_trial
 from glareguard.settings import apply_overrides
@@ -51,6 +52,9 @@ class TrialSpec:
     min_distance_m: float = 4.0
     max_distance_m: float = 9.0
     keep_maps: bool = False
+    # Open loop: the method only maps, along the path the ideal-sensor robot drove (no navigation
+    # coupling), so every method's map is scored at the same coverage.
+    open_loop: bool = False
 
     @property
     def key(self) -> str:
@@ -59,6 +63,7 @@ class TrialSpec:
         return (
             f"{self.glare}|{self.method}|{ov}|{self.scene}|{self.scene_seed}|sd={int(self.slowdown)}|"
             f"{self.model}|{self.width}x{self.height}|{self.min_distance_m}-{self.max_distance_m}"
+            + ("|open-loop" if self.open_loop else "")
         )
 
 
@@ -161,7 +166,12 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         map_engine=map_engine,
     )
     p: Perception = perception
-    res = run_trial(scene.collides, sg.start, sg.goal_xy_m, p, nav, sg.optimal_length_m)
+    if spec.open_loop:
+        for x_m, y_m, yaw_rad in ideal.trajectory:
+            perception.observe(Pose2D(float(x_m), float(y_m), float(yaw_rad)))
+        res = ideal
+    else:
+        res = run_trial(scene.collides, sg.start, sg.goal_xy_m, p, nav, sg.optimal_length_m)
 
     snap, osnap = perception.last_map, perception.last_oracle
     assert snap is not None and osnap is not None
@@ -188,6 +198,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         "scene": spec.scene,
         "scene_seed": spec.scene_seed,
         "slowdown": spec.slowdown,
+        "open_loop": spec.open_loop,
         "outcome": res.outcome,
         "time_s": res.time_s,
         "distance_m": res.distance_m,

@@ -7,7 +7,7 @@ degraded-mode table (scene variant, slow-down on/off) for DRM+RGF at L2.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec
@@ -82,6 +82,7 @@ class EvalPlan:
     table_iv: dict[str, list[TrialSpec]]
     degraded: dict[tuple[str, bool], list[TrialSpec]]
     degraded_oracle: dict[tuple[str, bool], list[TrialSpec]]
+    table_v_open: dict[tuple[str, str], list[TrialSpec]] = field(default_factory=dict)
 
     def all_specs(self) -> list[TrialSpec]:
         """Deduplicated specs: Table V first, then the other tables; within each block interleaved by
@@ -96,6 +97,7 @@ class EvalPlan:
             self.table_iv,  # type: ignore[list-item]
             self.degraded,  # type: ignore[list-item]
             self.degraded_oracle,  # type: ignore[list-item]
+            self.table_v_open,  # type: ignore[list-item]
         ]
         for block in (groups[:1], groups[1:]):
             longest = max((len(v) for g in block for v in g.values()), default=0)
@@ -197,4 +199,7 @@ def build_plan(
         for sc in DEGRADED_SCENES
         for sd in (False, True)
     }
-    return EvalPlan(tv, tvi, tvii, tviii, tiv, deg, deg_o)
+    tv_open = {
+        key: [replace(s, keep_maps=False, open_loop=True) for s in specs] for key, specs in tv.items()
+    }
+    return EvalPlan(tv, tvi, tvii, tviii, tiv, deg, deg_o, tv_open)

@@ -189,6 +189,28 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         for m in TABLE_V_METHODS:
             out.append(f"| {lv} | {paper.METHOD_LABELS[m]} | {_row_v(row[m], paper.TABLE_V[lv][m])} |")
     out.append("")
+    if r.get("table_v_open_loop"):
+        out += [
+            "### Table V, open loop: mapping along the ideal-sensor path",
+            "",
+            "Each method maps the same trajectory (the one the ideal-sensor robot drove) without driving on "
+            "its own map: FOR / FSR / recall at equal coverage. In closed loop a robot that its phantoms hold "
+            "in place observes less, and re-observes the same cells from one viewpoint, which lowers its FOR; "
+            "this table separates the map's corruption from that coupling. Informative only: the honesty "
+            "checks use the closed-loop Table V, as issue 6 states.",
+            "",
+            "| Glare level | Method | FOR ↓ | FSR ↑ | Obstacle recall ↑ | N |",
+            "|---|---|---|---|---|---|",
+        ]
+        for lv, rows in r["table_v_open_loop"].items():
+            for m in TABLE_V_METHODS:
+                if m in rows:
+                    s = rows[m]
+                    out.append(
+                        f"| {lv} | {paper.METHOD_LABELS[m]} | {_f(s['FOR'])} | {_f(s['FSR'])} | "
+                        f"{_f(s['obstacle_recall'])} | {s['trials']} |"
+                    )
+        out.append("")
     if "fig3" in figures:
         out += [
             "### Fig. 3 — ours (top) beside the paper's Table V numbers (bottom)",

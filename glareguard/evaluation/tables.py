@@ -159,7 +159,17 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
         for (lv, m) in plan.table_v
         if lv == "L2" and m != "drm_rgf"
     }
+    table_v_open: dict[str, dict[str, Any]] = {}
+    for (lv, m), specs in plan.table_v_open.items():
+        recs = _recs(records, specs)
+        table_v_open.setdefault(lv, {})[m] = {
+            "FOR": _nanmean([r["FOR"] for r in recs]),
+            "FSR": _nanmean([r["FSR"] for r in recs]),
+            "obstacle_recall": _nanmean([r["obstacle_recall"] for r in recs]),
+            "trials": len(recs),
+        }
     return {
+        "table_v_open_loop": table_v_open,
         "table_iii": table_iii,
         "table_iv": table_iv,
         "table_v": table_v,

@@ -94,6 +94,10 @@ def test_tables_and_report_from_fake_records(tmp_path):
     assert tables["table_v"]["L2"]["drm_rgf"]["trials"] == 1
     assert tables["table_iii"]["L2"]["drm"]["spike_rate"] == 2.0
     assert tables["table_ix"]["paired_trials"] == 1
+    # The open-loop Table V covers every (level, method) with the same trials as the closed loop.
+    assert set(tables["table_v_open_loop"]) == {"L0", "L1", "L2"}
+    assert tables["table_v_open_loop"]["L2"]["baseline_tsdf"]["trials"] == 1
+    assert all(s.open_loop for specs in plan.table_v_open.values() for s in specs)
     results = {
         "profile": "tiny",
         "model": {"path": "m.onnx", "model_id": "m", "tau_r": 0.3},
@@ -125,6 +129,7 @@ def test_tables_and_report_from_fake_records(tmp_path):
         assert title in md
     assert "**FAIL**" in md  # fake L2 baseline FOR 0.01 is outside [0.25, 0.55]
     assert "0.010 (0.432)" in md  # ours (paper)
+    assert "Table V, open loop" in md
     assert "false_obstacle_rate" in md  # definitions printed from the code
 
 

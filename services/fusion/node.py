@@ -1,13 +1,14 @@
 """The fusion service: pairs frames and reliability maps by sequence number, runs the RGF costmap
 engine and publishes a costmap for every source frame, the degraded ratio and the slow-down trigger.
 
-Pairing (``services.fusion.pairing``): frames are fused in sequence order. A frame whose map is here is
-fused with it; a frame the reliability service skipped (a map for a later frame arrived) or whose map
-is late (it waited ``join_wait_periods`` frame periods, within ``[join_wait_min_s, join_wait_s]``) is fused at once *without*
-reliability, through the same no-reliability path as the fallback below, and counted
-(``frames_without_reliability``, split into ``frames_reliability_skipped`` / ``frames_reliability_late``
-/ ...). Its costmap says ``method: validity_gating`` with ``fallback: false``: one frame without its
-map is not the fallback mode. A map that arrives after its frame was fused is counted (``maps_late``).
+Pairing (``services.fusion.pairing``): frames are fused in sequence order. A frame whose map is here
+is fused with it; a frame the reliability service skipped (a map for a later frame arrived) or whose
+map is late (it waited ``join_wait_periods`` frame periods, kept within ``[join_wait_min_s,
+join_wait_s]``) is fused at once *without* reliability, through the same no-reliability path as the
+fallback below, and counted (``frames_without_reliability``, split into
+``frames_reliability_skipped`` / ``frames_reliability_late`` / ...). Its costmap says ``method:
+validity_gating`` with ``fallback: false``: one frame without its map is not the fallback mode. A map
+that arrives after its frame was fused is counted (``maps_late``).
 
 Fallback (declared): when no reliability map arrived for ``reliability_timeout_s`` while frames keep
 arriving, the node fuses each

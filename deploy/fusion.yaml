@@ -12,6 +12,9 @@ join_wait_periods: 2.0       # ... or this many frame periods if shorter; then i
 join_wait_min_s: 0.05        # but never less than this
 reliability_timeout_s: 1.0   # then: validity gating + slow-down, until maps return
 fusion:
-  rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3, rule: paper}   # rule: paper (Eq. 3-4) | rate
+  # rule: rate (reliability scales the update rate) or paper (Eq. 3-4, the library default). Closed loop
+  # at L2 (docs/evaluation/report.md, N = 21, same estimator and gate): rate 95.2 % success, 1 collision,
+  # obstacle recall 0.871, FOR 0.040; paper 76.2 %, 5 collisions, recall 0.708, FOR 0.025.
+  rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3, rule: rate}
   hysteresis: {t_on: 0.7, t_off: 0.5}
   grid: {size_m: 12.0, resolution_m: 0.05}

@@ -132,6 +132,7 @@ def run_evaluation(
         "table_x": runtime,
         "honesty": honesty_checks(tables["table_v"]),
         "goals": goal_checks(tables["table_v"]),
+        "goals_rate_rule": goal_checks(tables["table_v"], "drm_rgf:rate"),
         "protocol": list(PROTOCOL),
         "wall_s": time.perf_counter() - t0,
     }

@@ -25,6 +25,8 @@ TABLE_V_METHODS: tuple[str, ...] = (
     "drm_rgf",
 )
 assert set(TABLE_V_METHODS) == set(METHODS)
+# Rows Table V adds after the paper's five: DRM+RGF with our named update rule (services/fusion/rules.py).
+TABLE_V_EXTRA: tuple[str, ...] = ("drm_rgf:rate",)
 # Table VI: (label, method, overrides). Baseline and weighted+gate are shared with Table V.
 TABLE_VI_ROWS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("Baseline TSDF", "baseline_tsdf", ()),
@@ -150,7 +152,7 @@ def build_plan(
     tv = {
         (lv, m): [spec(lv, m, i) for i in range(profile.trials_v)]
         for lv in GLARE_LEVELS
-        for m in TABLE_V_METHODS
+        for m in TABLE_V_METHODS + TABLE_V_EXTRA
     }
     # Fig. 4 needs maps and trajectories of one L2 pair for a baseline and DRM+RGF.
     for m in ("baseline_tsdf", "drm_rgf"):

@@ -13,9 +13,11 @@ from typing import Any
 
 from glareguard import metrics
 from glareguard.evaluation import paper
-from glareguard.evaluation.plan import TABLE_V_METHODS, TABLE_VIII_METHODS
+from glareguard.evaluation.plan import TABLE_V_EXTRA, TABLE_V_METHODS, TABLE_VIII_METHODS
 from glareguard.evaluation.scenes import __doc__ as SCENES_DOC
 from glareguard.navsim import metrics as nav
+
+EXTRA_LABELS = {"drm_rgf:rate": "DRM+RGF, `rate` rule (ours, not in the paper)"}
 
 
 def _f(v: Any, digits: int = 3) -> str:
@@ -119,14 +121,20 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         else "All honesty checks passed.",
         "",
     ]
+    rate_goals = {g["goal"]: g for g in r.get("goals_rate_rule") or []}
     out += [
         "## Goals for DRM+RGF at L2 (issue 6; binding on the full profile)",
         "",
-        "| Goal | Value | Met |",
-        "|---|---|---|",
+        "DRM+RGF with the paper's update rule (Eq. 3-4) is the binding row; beside it the same estimator "
+        "and gate with our `rate` rule (`services/fusion/rules.py`), the rule `deploy/fusion.yaml` ships.",
+        "",
+        "| Goal | Paper rule | Met | `rate` rule | Met |",
+        "|---|---|---|---|---|",
     ]
     for g in r["goals"]:
-        out.append(f"| {g['goal']} | {_f(g['value'])} | {'yes' if g['met'] else 'no'} |")
+        q = rate_goals.get(g["goal"])
+        qv, qm = (_f(q["value"]), "yes" if q["met"] else "no") if q else ("-", "-")
+        out.append(f"| {g['goal']} | {_f(g['value'])} | {'yes' if g['met'] else 'no'} | {qv} | {qm} |")
     out.append("")
 
     # Table III
@@ -188,6 +196,9 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
     for lv, row in r["table_v"].items():
         for m in TABLE_V_METHODS:
             out.append(f"| {lv} | {paper.METHOD_LABELS[m]} | {_row_v(row[m], paper.TABLE_V[lv][m])} |")
+        for m in TABLE_V_EXTRA:
+            if m in row:
+                out.append(f"| {lv} | {EXTRA_LABELS.get(m, m)} | {_row_v(row[m], None)} |")
     out.append("")
     if r.get("table_v_open_loop"):
         out += [
@@ -203,11 +214,12 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
             "|---|---|---|---|---|---|",
         ]
         for lv, rows in r["table_v_open_loop"].items():
-            for m in TABLE_V_METHODS:
+            for m in TABLE_V_METHODS + TABLE_V_EXTRA:
                 if m in rows:
                     s = rows[m]
+                    label = paper.METHOD_LABELS.get(m) or EXTRA_LABELS.get(m, m)
                     out.append(
-                        f"| {lv} | {paper.METHOD_LABELS[m]} | {_f(s['FOR'])} | {_f(s['FSR'])} | "
+                        f"| {lv} | {label} | {_f(s['FOR'])} | {_f(s['FSR'])} | "
                         f"{_f(s['obstacle_recall'])} | {s['trials']} |"
                     )
         out.append("")

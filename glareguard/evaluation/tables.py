@@ -14,7 +14,7 @@ import numpy as np
 
 from glareguard import metrics
 from glareguard.evaluation.jobs import TrialSpec
-from glareguard.evaluation.plan import EvalPlan
+from glareguard.evaluation.plan import TABLE_V_METHODS, EvalPlan
 from glareguard.navsim import metrics as nav
 from glareguard.navsim.trial import TrialResult
 
@@ -157,7 +157,7 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
     table_ix_all = {
         m: paired_table(_recs(records, plan.table_v[("L2", m)]), drm_l2, m)
         for (lv, m) in plan.table_v
-        if lv == "L2" and m != "drm_rgf"
+        if lv == "L2" and m in TABLE_V_METHODS and m != "drm_rgf"
     }
     table_v_open: dict[str, dict[str, Any]] = {}
     for (lv, m), specs in plan.table_v_open.items():
@@ -197,9 +197,9 @@ def honesty_checks(table_v: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     return checks
 
 
-def goal_checks(table_v: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
-    """The issue's goals for DRM+RGF at L2 (full profile)."""
-    row = table_v.get("L2", {}).get("drm_rgf")
+def goal_checks(table_v: dict[str, dict[str, Any]], method: str = "drm_rgf") -> list[dict[str, Any]]:
+    """The issue's goals for DRM+RGF at L2 (full profile); ``method`` picks the update-rule row."""
+    row = table_v.get("L2", {}).get(method)
     if row is None:
         return []
     goals = (

@@ -111,6 +111,7 @@ def test_tables_and_report_from_fake_records(tmp_path):
         },
         "honesty": honesty_checks(tables["table_v"]),
         "goals": goal_checks(tables["table_v"]),
+        "goals_rate_rule": goal_checks(tables["table_v"], "drm_rgf:rate"),
         "protocol": ["p"],
         "wall_s": 60.0,
     }
@@ -130,6 +131,9 @@ def test_tables_and_report_from_fake_records(tmp_path):
     assert "**FAIL**" in md  # fake L2 baseline FOR 0.01 is outside [0.25, 0.55]
     assert "0.010 (0.432)" in md  # ours (paper)
     assert "Table V, open loop" in md
+    # Our named update rule gets its own Table V rows and its own goal column.
+    assert tables["table_v"]["L2"]["drm_rgf:rate"]["trials"] == 1
+    assert "DRM+RGF, `rate` rule" in md and "| Goal | Paper rule | Met | `rate` rule | Met |" in md
     assert "false_obstacle_rate" in md  # definitions printed from the code
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from typing import Self
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from glareguard.bus.settings import BusSettings
 from schemas.messages import ROBOT_ID_PATTERN
@@ -39,6 +39,18 @@ class MonitorSettings(BaseModel):
         default=0.5, gt=0, description="how often to decode a reliability preview"
     )
     heartbeat_period_s: float = Field(default=0.5, gt=0)
+
+    @field_validator("robot_id", "robot_ids", mode="before")
+    @classmethod
+    def _ids_as_text(cls, value: object) -> object:
+        """Robot ids are names: ``--set robot_ids=[7,8]`` or an env file's ``[7,8]`` parse as numbers."""
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, int):
+            return str(value)
+        if isinstance(value, list):
+            return [str(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
+        return value
 
     @model_validator(mode="after")
     def _robots(self) -> Self:

@@ -59,6 +59,16 @@ def test_settings_robot_list_defaults_to_robot_id_and_wins_over_it() -> None:
             MonitorSettings(robot_ids=bad)
 
 
+def test_numeric_robot_ids_from_overrides_are_names() -> None:
+    from glareguard.settings import apply_overrides
+
+    data = apply_overrides(MonitorSettings().model_dump(), ["robot_ids=[7,robot8]", "robot_id=7"])
+    s = MonitorSettings.model_validate(data)
+    assert s.robot_ids == ["7", "robot8"] and s.robot_id == "7"
+    with pytest.raises(ValidationError):
+        MonitorSettings(robot_ids=[True])  # type: ignore[list-item]
+
+
 def test_single_state_is_a_one_robot_fleet() -> None:
     state = MonitorState(MonitorSettings(robot_id="solo"))
     fleet = FleetState.of(state)

@@ -203,9 +203,9 @@ def run_trial(
             force_replan = True
 
         # Control.
-        reverse = recovering = False
-        if behaviour:
-            recovering = True
+        recovering = bool(behaviour)
+        reverse = False
+        if recovering:
             v_cmd, w_cmd = 0.0, 0.0
             if behaviour == "spin":
                 w_cmd = spin_w

@@ -146,7 +146,10 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
     fs = fusion_settings_for(spec, nav)
     fs, centre = scene_fusion_settings(fs, scene)
     engine = make_engine(spec, fs, intr)
-    map_engine = make_engine(spec, fs, intr) if nav.recovery.clear_on_plan_failure else None
+    # The scored copy that navigation recoveries never clear; an open-loop replay never clears at all.
+    rec = nav.recovery
+    clears = rec.clear_on_plan_failure or rec.progress_timeout_s > 0.0
+    map_engine = make_engine(spec, fs, intr) if clears and not spec.open_loop else None
     oracle = CostmapEngine(fs, intr, "validity_gating")
     uses_r = spec.method.partition(":")[0] in RELIABILITY_METHODS
     oracle_r = uses_r and spec.model == ORACLE_MODEL

@@ -147,8 +147,8 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
     fs, centre = scene_fusion_settings(fs, scene)
     engine = make_engine(spec, fs, intr)
     # The scored copy that navigation recoveries never clear; an open-loop replay never clears at all.
-    rec = nav.recovery
-    clears = rec.clear_on_plan_failure or rec.progress_timeout_s > 0.0
+    recovery = nav.recovery
+    clears = recovery.clear_on_plan_failure or recovery.progress_timeout_s > 0.0
     map_engine = make_engine(spec, fs, intr) if clears and not spec.open_loop else None
     oracle = CostmapEngine(fs, intr, "validity_gating")
     uses_r = spec.method.partition(":")[0] in RELIABILITY_METHODS

@@ -19,7 +19,11 @@ def test_intrinsics_reject_nonpositive_focal() -> None:
 
 
 def test_identity_pose_is_rigid() -> None:
-    check_pose(np.eye(4))
+    check_pose(np.eye(4))  # rigid: no error
+    scaled = np.eye(4)
+    scaled[:3, :3] *= 1.01  # the same pose 1 % off orthonormal is refused
+    with pytest.raises(InputError):
+        check_pose(scaled)
 
 
 @pytest.mark.parametrize(

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 from numba import njit
 
-# f b of the native 848 x 480 stream (fx 426 px, 50 mm baseline): offsets are specified at that scale.
-FB_NATIVE_PX_M = 426.0 * 0.050
+from glareguard.camera import D435_848x480
+from glareguard.sim.corruption.noise import BASELINE_M
+
+# f b of the native 848 x 480 stream: offsets are specified at that scale.
+FB_NATIVE_PX_M = float(D435_848x480.fx * BASELINE_M)
 
 
 @njit(cache=True, fastmath=True, inline="always")

@@ -27,6 +27,9 @@ PROTOCOL = (
     "DRM-Net through ONNX Runtime (1 thread per worker) for DRM+RGF, updates the method's CostmapEngine, "
     "plans (8-connected A* on Nav2 costs, replanning at 1 Hz, when the path is blocked and after a stop) and "
     "moves a differential-drive robot (0.5 m/s, footprint radius 0.2 m = inscribed radius of the inflation).",
+    "Camera rate: the D435 streams at 30 FPS and lambda = 0.85 is per camera frame, so each 0.2 s step's "
+    "frame is fused 6 times (NavSettings.camera_frames_per_step; sample and hold: pose and artifacts are "
+    "frozen within a step). DRM-Net runs once per rendered frame. The clean-depth region engine fuses once.",
     "Costmap window: Table II settings except that the window covers the whole scene and stays put "
     "(a global costmap), so FOR / FSR are scored on every cell the trajectory saw; the final map of the "
     "trial is scored. Evaluation region = cells a second engine fed with the clean depth observed.",

@@ -34,6 +34,9 @@ from services.fusion.variants import VARIANTS
 
 RELIABILITY_METHODS = ("drm_rgf",)
 ORACLE_MODEL = "oracle"
+# In every trial key: records cached by an older loop are run again, not mixed in (2: the method
+# fuses at the camera rate, ``NavSettings.camera_frames_per_step``).
+LOOP_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,7 @@ class TrialSpec:
         return (
             f"{self.glare}|{self.method}|{ov}|{self.scene}|{self.scene_seed}|sd={int(self.slowdown)}|"
             f"{self.model}|{self.width}x{self.height}|{self.min_distance_m}-{self.max_distance_m}"
+            + f"|loop{LOOP_VERSION}"
             + ("|open-loop" if self.open_loop else "")
         )
 
@@ -167,6 +171,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         profile=profile,
         oracle_reliability=oracle_r,
         map_engine=map_engine,
+        frames_per_step=nav.camera_frames_per_step,
     )
     p: Perception = perception
     if spec.open_loop:
@@ -215,6 +220,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         "degraded_time_s": res.degraded_time_s,
         "pause_time_s": res.pause_time_s,
         "frames": len(perception.t_fusion_s),
+        "camera_frames_per_step": perception.frames_per_step,
         **scores,
         "raw_evidence": perception.raw.summary(),
         "accepted_evidence": perception.accepted.summary(),

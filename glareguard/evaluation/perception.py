@@ -10,6 +10,15 @@ never-cleared copy of the method's engine (``map_engine``) is what the costmap m
 
 The engines' window covers the whole scene and stays centred on it (``robot_xy_m`` = scene centre):
 navigation then plans on a global map and FOR / FSR are scored on every cell the trajectory saw.
+
+Camera rate: the loop steps every ``dt_s`` (0.2 s) but the D435 streams at 30 FPS and the paper's
+forgetting factor lambda = 0.85 is per camera frame. ``frames_per_step`` (6) holds each rendered frame
+for the camera frames of its step: the method fuses it that many times, so a cell's evidence builds up
+and decays at the robot's rate in seconds. Fusing once per step would stretch lambda's time constant
+from 0.22 s to 1.3 s and let every EMA method average phantoms away (measured: L2 validity gating FOR
+0.062 at one fusion per step against 0.133 at six, baseline TSDF 0.170 against 0.457). Holding is an
+approximation: within a step the pose and the artifacts do not change, which over-counts artifacts
+shorter than a step. The reliability estimator runs once per rendered frame (its input is the same).
 """
 
 from __future__ import annotations
@@ -23,6 +32,7 @@ import numpy.typing as npt
 
 from glareguard import metrics
 from glareguard.camera import Intrinsics
+from glareguard.errors import InputError
 from glareguard.navsim.grid import GridFrame
 from glareguard.navsim.robot import Pose2D
 from glareguard.navsim.trial import CostmapView
@@ -93,10 +103,14 @@ class SimPerception:
         sample_every: int = 64,
         oracle_reliability: bool = False,
         map_engine: CostmapEngine | None = None,
+        frames_per_step: int = 1,
     ) -> None:
+        if frames_per_step < 1:
+            raise InputError(f"frames_per_step must be >= 1, got {frames_per_step}")
         self.sim = Simulator(scene, glare, intrinsics=intrinsics, seed=seed, profile=profile)
         self.engine = engine
         self.map_engine = map_engine
+        self.frames_per_step = frames_per_step
         self.clears = 0
         self.oracle = oracle
         self.centre = centre_xy_m
@@ -130,17 +144,20 @@ class SimPerception:
             self.t_drm_s.append(time.perf_counter() - t0)
             self._sample(rel, f.depth_m, f.depth_gt_m)
         self._prev_depth = f.depth_m
+        k = self.frames_per_step
         t0 = time.perf_counter()
-        snap = self.engine.update(f.depth_m, T, rel, robot_xy_m=self.centre)
-        self.t_fusion_s.append(time.perf_counter() - t0)
+        for _ in range(k):
+            snap = self.engine.update(f.depth_m, T, rel, robot_xy_m=self.centre)
+        self.t_fusion_s.append((time.perf_counter() - t0) / k)
+        # The region only needs each cell observed once: the clean reference is fused once per step.
         self.last_oracle = self.oracle.update(f.depth_gt_m, T, None, robot_xy_m=self.centre)
         self.last = snap
         # The mapping copy is never cleared by navigation recoveries: it is what FOR / FSR score.
-        self.last_map = (
-            snap
-            if self.map_engine is None
-            else self.map_engine.update(f.depth_m, T, rel, robot_xy_m=self.centre)
-        )
+        if self.map_engine is None:
+            self.last_map = snap
+        else:
+            for _ in range(k):
+                self.last_map = self.map_engine.update(f.depth_m, T, rel, robot_xy_m=self.centre)
         s = self.engine.settings.sensor
         raw = np.where(
             (f.depth_m >= s.range_min_m) & (f.depth_m <= s.range_max_m), f.depth_m, np.float32(0.0)

@@ -90,6 +90,8 @@ class NavSettings(_Section):
     """Everything one closed-loop trial needs besides the scene and the perception."""
 
     dt_s: float = Field(0.2, gt=0.0)
+    # The D435 streams at 30 FPS (Table II) while the loop steps every dt_s; lambda is per camera frame.
+    camera_fps: float = Field(30.0, gt=0.0)
     time_limit_factor: float = Field(2.5, gt=1.0)
     time_limit_extra_s: float = Field(15.0, ge=0.0)
     robot: RobotSettings = RobotSettings()
@@ -104,6 +106,16 @@ class NavSettings(_Section):
         if self.slowdown.slow_speed_mps > self.robot.max_speed_mps:
             raise ValueError("slowdown.slow_speed_mps must not exceed robot.max_speed_mps")
         return self
+
+    @property
+    def camera_frames_per_step(self) -> int:
+        """Camera frames in one step (round(camera_fps * dt_s), at least 1): 6 at 30 FPS and 0.2 s.
+
+        The simulator renders one frame per step and the method fuses it this many times, so the
+        forgetting factor lambda acts per camera frame as on the robot (sample and hold; see
+        ``glareguard.evaluation.perception``).
+        """
+        return max(1, round(self.camera_fps * self.dt_s))
 
     def time_limit_s(self, optimal_length_m: float) -> float:
         """Wall of simulated time for a trial whose shortest path is ``optimal_length_m``."""

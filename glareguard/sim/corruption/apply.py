@@ -160,7 +160,14 @@ def corrupt(
             k = spike_map[v, u]
             if k >= 0:
                 off = spike_offset(
-                    spike_values[k], glossy, b, fb / zs, params[P.P_SPIKE_EXP], params[P.P_GLOSSY_GAIN], fb
+                    spike_values[k],
+                    glossy,
+                    b,
+                    fb / zs,
+                    params[P.P_SPIKE_EXP],
+                    params[P.P_GLOSSY_GAIN],
+                    fb,
+                    params[P.P_MAX_OFFSET],
                 )
                 if c == 0:
                     c = 12

@@ -29,6 +29,7 @@ def spike_offset(
     exponent: float,
     glossy_gain: float,
     fb_px_m: float = FB_NATIVE_PX_M,
+    max_offset_px: float = 1e9,
 ) -> float:
     """Disparity offset (px) of a pixel inside a spike blob; ``within`` in [0, 1] adds a gentle ramp.
 
@@ -38,9 +39,15 @@ def spike_offset(
     offsets are measured at the native 848 x 480 scale, so a stream at another resolution (``fb_px_m``
     = its f b) has the same depth errors. On glossy floors the matcher also pairs dots with the mirror
     images of nearer objects, so *positive* offsets (too short) are amplified by ``glossy_gain`` there:
-    the source of phantom obstacles."""
+    the source of phantom obstacles.
+
+    ``max_offset_px`` (native px) bounds |offset|: a wrong-dot match pairs a dot with a nearby one, not
+    an arbitrary one. Without the bound the log-normal tail of the blob values lifted near floor
+    pixels into the obstacle band: floor at z needs an offset >= 0.5 f b / z to rise above 0.1 m
+    (camera 0.3 m up), so a bound of 8 px keeps every floor phantom beyond z / 1.5 >= 0.87 m."""
     gain = glossy_gain if (glossy > 0.5 and blob_value > 0.0) else 1.0
     s = fb_px_m / FB_NATIVE_PX_M
     d_native = disparity_px / s
     scale = (d_native / 10.0) ** exponent if exponent != 0.0 else 1.0
-    return blob_value * gain * (0.8 + 0.4 * within) * scale * s
+    off = blob_value * gain * (0.8 + 0.4 * within) * scale
+    return min(max(off, -max_offset_px), max_offset_px) * s

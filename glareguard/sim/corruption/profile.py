@@ -34,8 +34,9 @@ GLARE_LEVELS: tuple[str, ...] = ("L0", "L1", "L2")
     P_FAR,
     P_SPIKE_EXP,
     P_GLOSSY_GAIN,
+    P_MAX_OFFSET,
     N_PARAMS,
-) = range(17)
+) = range(18)
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,7 @@ class GlareProfile:
     sun_sigma: float = 1.0
     glossy_gain: float = 1.3  # too-short offsets on glossy floors are this much larger (multipath.py)
     spike_exponent: float = 0.0  # spike offset ~ (disparity / 10 px) ** exponent (multipath.py)
+    max_offset_px: float = 8.0  # bound on |spike offset| in native 848 px (multipath.py)
     # Image-space artifact processes (multipath.py, holes.py).
     spike_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05, value_scale=2.0))
     hole_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05))
@@ -82,6 +84,7 @@ class GlareProfile:
         a[P_FAR] = self.far_p
         a[P_SPIKE_EXP] = self.spike_exponent
         a[P_GLOSSY_GAIN] = self.glossy_gain
+        a[P_MAX_OFFSET] = self.max_offset_px
         return a
 
 

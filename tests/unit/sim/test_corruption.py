@@ -48,6 +48,22 @@ def test_spike_offset_exponent() -> None:
     assert spike_offset(-1.0, 1.0, 0.5, 10.0, 1.0, 2.0) == pytest.approx(-1.0)
 
 
+@pytest.mark.parametrize(("value", "fb", "expected_px"), [(20.0, FB, 8.0), (-20.0, FB, -8.0), (3.0, FB, 3.0), (20.0, FB / 2, 4.0)])
+def test_spike_offset_is_bounded_in_native_pixels(value: float, fb: float, expected_px: float) -> None:
+    # within 0.5: the ramp factor is 1; at half resolution the native 8 px bound is 4 px.
+    assert spike_offset(value, 0.0, 0.5, fb / 2.0, 0.0, 1.0, fb, 8.0) == pytest.approx(expected_px)
+
+
+def test_bounded_offsets_keep_floor_phantoms_beyond_the_stop_box() -> None:
+    # Camera 0.3 m above the floor: a floor point at range z shortened to z' rises h (1 - z'/z).
+    worst = []
+    for z in np.linspace(0.4, 10.0, 200):
+        zm = stereo_depth(float(z), FB, spike_offset(1e6, 1.0, 1.0, FB / z, 0.0, 1.5, FB, 8.0), 0.0, 0.0, 0.0)
+        if 0.3 * (1.0 - zm / z) >= 0.1:
+            worst.append(zm)
+    assert worst and min(worst) > 0.85
+
+
 @pytest.mark.parametrize("exponent", [0.0, 0.5, 1.0])
 def test_spike_depth_error_does_not_depend_on_resolution(exponent: float) -> None:
     # The same surface at 2.5 m in the native stream and at half resolution (f b halved).

@@ -13,8 +13,8 @@ join_wait_min_s: 0.05        # but never less than this
 reliability_timeout_s: 1.0   # then: validity gating + slow-down, until maps return
 fusion:
   # rule: rate (reliability scales the update rate) or paper (Eq. 3-4, the library default). Closed loop
-  # at L2 (docs/evaluation/report.md, N = 21, same estimator and gate): rate 95.2 % success, 1 collision,
-  # obstacle recall 0.871, FOR 0.040; paper 76.2 %, 5 collisions, recall 0.708, FOR 0.025.
+  # at L2 (docs/evaluation/report.md, N = 21, same estimator and gate): rate 71.4 % success, 1 collision,
+  # obstacle recall 0.925, FOR 0.090; paper 76.2 %, 4 collisions, recall 0.860, FOR 0.070.
   rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3, rule: rate}
   hysteresis: {t_on: 0.7, t_off: 0.5}
   grid: {size_m: 12.0, resolution_m: 0.05}

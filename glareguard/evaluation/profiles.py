@@ -1,6 +1,6 @@
 """Evaluation profiles: how many trials per setting, at which sensor resolution, on how many workers.
 
-``quick`` is for development and CI-sized checks (one trial per setting at half resolution, finishes in
+``quick`` is for development and CI-sized checks (1-3 trials per setting at half resolution, finishes in
 minutes on 2 cores); ``full`` is the paper's protocol (Table II: N >= 20 runs per setting) at 424 x 240 on both cores;
 ``full-native`` is the same at the D435's 848 x 480.
 """

@@ -32,8 +32,8 @@ channels:
         $ref: '#/components/messages/ReliabilityMap'
   costmap:
     address: glareguard/{robot_id}/costmap
-    description: 'one costmap per source frame (a frame without its reliability map in time is fused with validity
-      gating: method validity_gating); a queryable answers with the latest'
+    description: 'one costmap per fused frame (gated: false marks a frame drm_rgf fused without a reliability map);
+      a queryable answers with the latest'
     parameters:
       robot_id:
         description: robot id, [A-Za-z0-9_-]{1,64}

@@ -29,8 +29,8 @@ CHANNELS: tuple[tuple[str, str, str], ...] = (
     (
         "costmap",
         "Costmap",
-        "one costmap per source frame (a frame without its reliability map in time is fused with "
-        "validity gating: method validity_gating); a queryable answers with the latest",
+        "one costmap per fused frame (gated: false marks a frame drm_rgf fused without a reliability "
+        "map); a queryable answers with the latest",
     ),
     ("slowdown", "SlowdownTrigger", "slow-down trigger on every transition and once a second"),
     ("status/{service}", "Heartbeat", "service heartbeats (state, mode, counters)"),

@@ -217,7 +217,16 @@ class Costmap(_Message):
     costs: WireArray = Field(description="(rows, cols) uint8 Nav2 costs: 0 free .. 254 lethal, 255 unknown")
     method: str = Field(
         description="fusion method that produced this map, e.g. drm_rgf, or validity_gating for a frame "
-        "fused without its reliability map (skipped, late, or in fallback)"
+        "that drm_rgf fused without a reliability map (late, or in fallback)"
+    )
+    gated: bool = Field(
+        default=True,
+        description="false when the frame was fused without the method's reliability gate (drm_rgf "
+        "without a DRM-Net map: validity gating only); such a map is not what the method claims",
+    )
+    robot_pose: tuple[float, float, float] | None = Field(
+        default=None,
+        description="camera x, y (m) and heading yaw (rad, from +x towards +y) in frame_id at the fused frame",
     )
     fallback: bool = Field(
         default=False,
@@ -231,6 +240,13 @@ class Costmap(_Message):
     def _origin(cls, v: tuple[float, float]) -> tuple[float, float]:
         if not all(math.isfinite(x) for x in v):
             raise ValueError("origin_xy_m must be finite")
+        return v
+
+    @field_validator("robot_pose")
+    @classmethod
+    def _pose(cls, v: tuple[float, float, float] | None) -> tuple[float, float, float] | None:
+        if v is not None and not all(math.isfinite(x) for x in v):
+            raise ValueError("robot_pose must be finite")
         return v
 
     @model_validator(mode="after")
@@ -247,6 +263,7 @@ class Costmap(_Message):
         return (int(rows), int(cols))
 
 
+SlowdownReason = Literal["clear", "low_reliability", "ungated_frames", "reliability_stale"]
 ServiceState = Literal["starting", "ok", "degraded", "fallback", "error", "stopping"]
 
 
@@ -273,9 +290,19 @@ class SlowdownTrigger(_Message):
     TYPE: ClassVar[str] = "SlowdownTrigger"
     header: Header
     active: bool
-    reason: Literal["clear", "low_reliability", "reliability_stale"]
+    reason: SlowdownReason = Field(
+        description="the most severe active cause: reliability_stale (no maps: fallback), ungated_frames "
+        "(too many recent frames fused without the reliability gate), low_reliability (degraded mode)"
+    )
     ratio: float = Field(
         ge=0.0, le=1.0, allow_inf_nan=False, description="smoothed low-reliability pixel ratio"
+    )
+    ungated_share: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=1.0,
+        allow_inf_nan=False,
+        description="share of the costmaps of the last second that were fused without the reliability gate",
     )
     on_threshold: float = Field(ge=0.0, le=1.0, allow_inf_nan=False)
     off_threshold: float = Field(ge=0.0, le=1.0, allow_inf_nan=False)

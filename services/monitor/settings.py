@@ -30,7 +30,17 @@ class MonitorSettings(BaseModel):
     port: int = Field(default=8080, ge=0, le=65535)
     expected_services: list[str] = Field(default_factory=lambda: ["source", "reliability", "fusion"])
     heartbeat_stale_s: float = Field(default=2.0, gt=0, description="a heartbeat older than this is stale")
-    costmap_stale_s: float = Field(default=2.0, gt=0, description="no costmap for this long: unhealthy")
+    costmap_stale_s: float = Field(default=1.0, gt=0, description="no costmap for this long: unhealthy")
+    gate_window_s: float = Field(
+        default=1.0, gt=0, description="window over which the share of ungated costmaps is judged"
+    )
+    max_ungated_share: float = Field(
+        default=0.02,
+        ge=0.0,
+        le=1.0,
+        description="more than this share of the window's costmaps fused without the reliability gate "
+        "(Costmap.gated false): degraded",
+    )
     latency_window_s: float = Field(default=10.0, gt=0, description="sliding window of /latency")
     latency_max_samples: int = Field(default=2000, gt=0)
     transitions_kept: int = Field(default=50, gt=0, description="slow-down transitions listed by /slowdown")

@@ -1,16 +1,24 @@
 """What the monitor knows about the pipeline; pure (no Zenoh, no FastAPI), fed by the node.
 
-Health rules: a service is healthy when its liveliness token is alive, its last heartbeat is fresh
-(younger than ``max(heartbeat_stale_s, 3 x its period)``) and its state is ``ok``; the pipeline is
-``ok`` when every expected service is healthy and a costmap arrived within ``costmap_stale_s``,
-otherwise ``degraded`` (the HTTP layer answers 503).
+Health rules (``MonitorState.health``): a robot's pipeline is ``ok`` only when none of these holds,
+otherwise it is ``degraded`` (the HTTP layer answers 503) and the body names every reason, as a
+machine code in ``reasons`` and as text in ``problems``:
+
+- ``ungated_frames``: of the costmaps received in the last ``gate_window_s``, more than
+  ``max_ungated_share`` were fused without the method's reliability gate (``Costmap.gated`` false);
+- ``no_costmap`` / ``costmap_stale``: no costmap yet, or the last one is older than ``costmap_stale_s``;
+- ``service_missing``: an expected service has no liveliness token, no heartbeat yet or a stale one
+  (older than ``max(heartbeat_stale_s, 3 x its period)``);
+- ``service_not_ok``: an expected service reports a state other than ``ok``;
+- ``fallback``: the latest costmap was fused in fusion's fallback (no reliability maps).
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections import deque
+from collections import Counter, deque
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,6 +30,9 @@ from services.monitor.latency import LatencyWindow
 from services.monitor.settings import MonitorSettings
 
 END_TO_END = "end_to_end"
+REASONS = ("no_costmap", "costmap_stale", "fallback", "ungated_frames", "service_missing", "service_not_ok")
+"""Every machine code ``health()["reasons"]`` can hold, most severe first."""
+GATE_LOG_MAX = 100_000  # bound of the gate window's log (>= 1 s at any rate a host can fuse)
 
 
 @dataclass(frozen=True)
@@ -42,6 +53,8 @@ class MonitorState:
         self._alive: set[str] = set()
         self._costmap: Costmap | None = None
         self._costmap_mono: float | None = None
+        # (arrival time, gated, method) of each costmap of the last gate_window_s, oldest first
+        self._gates: deque[tuple[float, bool, str]] = deque(maxlen=GATE_LOG_MAX)
         self._reliability: npt.NDArray[np.float32] | None = None
         self._rgb: npt.NDArray[np.uint8] | None = None
         self._reliability_meta: dict[str, Any] = {}
@@ -79,6 +92,9 @@ class MonitorState:
             self.latency.add(stage, ms, t)
         with self._lock:
             self._costmap, self._costmap_mono = cm, t
+            self._gates.append((t, cm.gated, cm.method))
+            while self._gates and self._gates[0][0] <= t - self.settings.gate_window_s:
+                self._gates.popleft()
             self.counters["costmaps_received"] += 1
 
     def on_reliability(self, rm: ReliabilityMap, stride: int = 4) -> None:
@@ -116,20 +132,23 @@ class MonitorState:
 
     # ---- views -----------------------------------------------------------------------------------
     def health(self, now: float | None = None) -> dict[str, Any]:
+        """This robot's health: ``status`` ok/degraded, ``reasons`` (codes of ``REASONS``), ``problems``
+        (one text per finding, services' prefixed with their name), per-service entries, the costmap's
+        age, method and gating, and the gated share of the last ``gate_window_s``."""
         t = time.monotonic() if now is None else now
         s = self.settings
         with self._lock:
             services: dict[str, Any] = {}
-            healthy_all = True
+            service_findings: list[tuple[str, str]] = []  # (reason, text), in service order
             for name in s.expected_services:
                 seen = self._heartbeats.get(name)
                 alive = name in self._alive
-                problems: list[str] = []
+                findings: list[tuple[str, str]] = []
                 if not alive:
-                    problems.append("no liveliness token")
+                    findings.append(("service_missing", "no liveliness token"))
                 entry: dict[str, Any] = {"alive": alive}
                 if seen is None:
-                    problems.append("no heartbeat yet")
+                    findings.append(("service_missing", "no heartbeat yet"))
                     entry.update(heartbeat_age_s=None, state=None, mode=None)
                 else:
                     age = t - seen.received_mono
@@ -142,30 +161,56 @@ class MonitorState:
                         counters=dict(seen.heartbeat.counters),
                     )
                     if age > limit:
-                        problems.append(f"heartbeat stale ({age:.1f} s > {limit:.1f} s)")
+                        findings.append(("service_missing", f"heartbeat stale ({age:.1f} s > {limit:.1f} s)"))
                     if seen.heartbeat.state != "ok":
-                        problems.append(f"state {seen.heartbeat.state}: {seen.heartbeat.detail}".rstrip(": "))
-                entry["healthy"] = not problems
-                entry["problems"] = problems
-                healthy_all &= not problems
+                        text = f"state {seen.heartbeat.state}: {seen.heartbeat.detail}".rstrip(": ")
+                        findings.append(("service_not_ok", text))
+                entry["healthy"] = not findings
+                entry["problems"] = [text for _, text in findings]
+                entry["reasons"] = _unique(code for code, _ in findings)
                 services[name] = entry
+                service_findings.extend((code, f"{name}: {text}") for code, text in findings)
+            cm = self._costmap
             costmap_age = None if self._costmap_mono is None else round(t - self._costmap_mono, 3)
-            pipeline_problems = []
-            if costmap_age is None:
-                pipeline_problems.append("no costmap received yet")
-            elif costmap_age > s.costmap_stale_s:
-                pipeline_problems.append(f"last costmap {costmap_age:.1f} s ago")
-            fallback = bool(self._costmap is not None and self._costmap.fallback)
-            if fallback:
-                pipeline_problems.append("fusion is in fallback (reliability maps missing or stale)")
-        ok = healthy_all and not pipeline_problems
+            window = [g for g in self._gates if t - s.gate_window_s < g[0] <= t]
+        findings = []
+        if costmap_age is None:
+            findings.append(("no_costmap", "no costmap received yet"))
+        elif costmap_age > s.costmap_stale_s:
+            findings.append(
+                ("costmap_stale", f"last costmap {costmap_age:.1f} s ago (limit {s.costmap_stale_s:g} s)")
+            )
+        fallback = bool(cm is not None and cm.fallback)
+        if fallback:
+            findings.append(("fallback", "fusion is in fallback (reliability maps missing or stale)"))
+        ungated = [method for _, gated, method in window if not gated]
+        gated_share = None if not window else round(1.0 - len(ungated) / len(window), 4)
+        if window and len(ungated) / len(window) > s.max_ungated_share:
+            methods = ", ".join(sorted(Counter(ungated)))
+            findings.append(
+                (
+                    "ungated_frames",
+                    f"{len(ungated)} of {len(window)} costmaps in the last {s.gate_window_s:g} s were fused "
+                    f"without reliability gating (method {methods}); more than "
+                    f"{100 * s.max_ungated_share:g} % is not allowed",
+                )
+            )
+        findings.extend(service_findings)
         return {
-            "status": "ok" if ok else "degraded",
+            "status": "degraded" if findings else "ok",
             "robot_id": self.robot_id,
+            "reasons": _unique(code for code, _ in findings),
+            "problems": [text for _, text in findings],
             "services": services,
             "costmap_age_s": costmap_age,
             "fallback": fallback,
-            "problems": pipeline_problems,
+            "method": None if cm is None else cm.method,
+            "gated": None if cm is None else cm.gated,
+            "gated_share": gated_share,
+            "costmaps_in_window": len(window),
+            "ungated_in_window": len(ungated),
+            "gate_window_s": s.gate_window_s,
+            "max_ungated_share": s.max_ungated_share,
         }
 
     def slowdown(self) -> dict[str, Any]:
@@ -204,6 +249,8 @@ class MonitorState:
             "rows": rows,
             "cols": cols,
             "method": cm.method,
+            "gated": cm.gated,
+            "robot_pose": None if cm.robot_pose is None else list(cm.robot_pose),
             "fallback": cm.fallback,
             "degraded": cm.degraded,
             "low_reliability_ratio": cm.low_reliability_ratio,
@@ -399,18 +446,26 @@ class FleetState:
                 "fallback": h["fallback"],
                 "costmap_age_s": age,
                 "unhealthy_services": [n for n, e in h["services"].items() if not e["healthy"]],
+                "reasons": h["reasons"],
                 "problems": h["problems"],
+                "method": h["method"],
+                "gated_share": h["gated_share"],
+                "costmaps_in_window": h["costmaps_in_window"],
             }
         return out
 
     def health(self, now: float | None = None) -> dict[str, Any]:
         """The default robot's health body, with ``status`` over the whole fleet, ``robots`` (the
-        summary) and ``unhealthy_robots``."""
+        summary) and ``unhealthy_robots``; ``reasons`` and ``problems`` cover every robot (another
+        robot's problems prefixed with its id), so a 503 always says why."""
         t = time.monotonic() if now is None else now
         body = self.default.health(t)
         robots = self.summary(t)
         unhealthy = [r for r, e in robots.items() if not e["healthy"]]
         body["status"] = "degraded" if unhealthy else "ok"
+        others = [r for r in unhealthy if r != self.default_id]
+        body["reasons"] = _unique([*body["reasons"], *(c for r in others for c in robots[r]["reasons"])])
+        body["problems"] = [*body["problems"], *(f"{r}: {p}" for r in others for p in robots[r]["problems"])]
         body["robots"] = robots
         body["unhealthy_robots"] = unhealthy
         return body
@@ -427,3 +482,8 @@ class FleetState:
             )
         ]
         return render_prometheus([st.metric_families(t) for st in self.robots.values()], extra)
+
+
+def _unique(items: Iterable[str]) -> list[str]:
+    """``items`` without repeats, first occurrence kept."""
+    return list(dict.fromkeys(items))

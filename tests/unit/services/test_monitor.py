@@ -78,7 +78,9 @@ def test_health_goes_ok_then_degraded_on_fallback_and_on_missing_service(rig: An
     # tokens are declared when a service starts; heartbeats have not been sent yet
     assert r.status_code == 503
     assert r.json()["services"]["fusion"]["problems"] == ["no heartbeat yet"]
-    assert r.json()["problems"] == ["no costmap received yet"]
+    assert r.json()["problems"][0] == "no costmap received yet"
+    assert "fusion: no heartbeat yet" in r.json()["problems"]
+    assert r.json()["reasons"] == ["no_costmap", "service_missing"]
     for svc in services.values():
         svc.state = "ok"
         svc.heartbeat(force=True)

@@ -40,7 +40,13 @@ def costmap(rid: str, seq: int, rows: int, fallback: bool = False) -> Costmap:
 @pytest.fixture
 def fleet_rig() -> Any:
     hub = MemoryHub()
-    settings = MonitorSettings(robot_ids=ROBOTS, expected_services=["fusion"], heartbeat_stale_s=1.0)
+    settings = MonitorSettings(
+        robot_ids=ROBOTS,
+        expected_services=["fusion"],
+        heartbeat_stale_s=1.0,
+        costmap_stale_s=3.0,  # a loaded host must not turn the steps below stale
+        gate_window_s=3.0,
+    )
     with MemoryTransport(hub) as mon_bus, MemoryTransport(hub) as svc_bus:
         node = MonitorNode(settings, mon_bus)
         fusions = {r: ServiceBase(svc_bus, r, "fusion", heartbeat_period_s=0.2) for r in ROBOTS}
@@ -91,7 +97,11 @@ def test_each_robot_has_its_own_state_and_fleet_health_needs_all(fleet_rig: Any)
     body = r.json()
     # the top level still describes the default (first) robot, but the status is the fleet's
     assert body["robot_id"] == "alpha" and body["services"]["fusion"]["healthy"] is True
-    assert body["problems"] == [] and body["unhealthy_robots"] == ["beta"]
+    assert body["unhealthy_robots"] == ["beta"]
+    # ... and the problems name beta's, so the 503 says why
+    assert body["problems"] == ["beta: no costmap received yet", "beta: fusion: no heartbeat yet"]
+    assert body["reasons"] == ["no_costmap", "service_missing"]
+    assert get(app, "/health?robot=alpha").json()["problems"] == []
     assert body["robots"]["alpha"]["healthy"] is True and body["robots"]["beta"]["healthy"] is False
     assert body["robots"]["beta"]["stale"] is True and body["robots"]["beta"]["costmap_age_s"] is None
     assert get(app, "/health?robot=alpha").status_code == 200
@@ -130,7 +140,11 @@ def test_each_robot_has_its_own_state_and_fleet_health_needs_all(fleet_rig: Any)
         "fallback": False,
         "costmap_age_s": robots["robots"]["alpha"]["costmap_age_s"],
         "unhealthy_services": [],
+        "reasons": [],
         "problems": [],
+        "method": "drm_rgf",
+        "gated_share": 1.0,
+        "costmaps_in_window": 1,
     }
     assert 0.0 <= robots["robots"]["alpha"]["costmap_age_s"] < 2.0
     assert get(app, "/health").json()["unhealthy_robots"] == ["beta"]

@@ -1,0 +1,232 @@
+"""Health rules of the monitor on a pure ``MonitorState`` with an explicit clock (``now``): ungated
+costmaps, stale or missing costmaps, missing or not-ok services, fallback, and how /health, /robots
+and /events name every reason."""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+
+from schemas.messages import Costmap, Header, Heartbeat
+from services.monitor.app import create_app
+from services.monitor.settings import MonitorSettings
+from services.monitor.state import REASONS, FleetState, MonitorState
+from tests.unit.services.test_monitor import get
+
+RID = "r1"
+SERVICES = ["source", "reliability", "fusion"]
+
+
+def make_costmap(
+    seq: int,
+    gated: bool = True,
+    method: str | None = None,
+    fallback: bool = False,
+    rid: str = RID,
+    pose: tuple[float, float, float] | None = (0.5, 0.25, 0.0),
+) -> Costmap:
+    return Costmap(
+        header=Header(robot_id=rid, seq=seq, stamp_ns=1_000_000 * seq),
+        frame_id="odom",
+        resolution_m=0.05,
+        origin_xy_m=(0.0, 0.0),
+        occupancy=np.zeros((4, 4), np.int8),
+        costs=np.zeros((4, 4), np.uint8),
+        method=method or ("drm_rgf" if gated else "validity_gating"),
+        gated=gated,
+        robot_pose=pose,
+        fallback=fallback,
+        low_reliability_ratio=0.0,
+        degraded=False,
+    )
+
+
+def beat(state: MonitorState, now: float, states: dict[str, str] | None = None) -> None:
+    """Every expected service alive with a fresh heartbeat at ``now`` (state ``ok`` unless given)."""
+    for name in state.settings.expected_services:
+        st = (states or {}).get(name, "ok")
+        hb = Heartbeat(
+            header=Header(robot_id=state.robot_id, seq=1, stamp_ns=1),
+            service=name,
+            state=st,
+            detail="" if st == "ok" else "reliability maps stale",
+            pid=1,
+            uptime_s=1.0,
+            period_s=0.5,
+        )
+        state.on_heartbeat(hb, now=now)
+    state.set_alive(set(state.settings.expected_services))
+
+
+def stream(state: MonitorState, t0: float, n: int, period_s: float, ungated_every: int = 0) -> float:
+    """``n`` costmaps from ``t0`` at ``period_s``; every ``ungated_every``-th one ungated (0: none)."""
+    t = t0
+    for k in range(n):
+        t = t0 + k * period_s
+        gated = not (ungated_every and k % ungated_every == 0)
+        state.on_costmap(make_costmap(k, gated=gated), received_ns=1_000_000 * k + 5_000_000, now=t)
+    return t
+
+
+@pytest.fixture
+def state() -> MonitorState:
+    return MonitorState(MonitorSettings(robot_id=RID))
+
+
+def test_defaults_of_the_new_rules() -> None:
+    s = MonitorSettings()
+    assert (s.costmap_stale_s, s.gate_window_s, s.max_ungated_share) == (1.0, 1.0, 0.02)
+    assert set(REASONS) == {
+        "ungated_frames",
+        "costmap_stale",
+        "no_costmap",
+        "service_missing",
+        "service_not_ok",
+        "fallback",
+    }
+
+
+def test_all_gated_and_fresh_is_ok(state: MonitorState) -> None:
+    beat(state, 100.0)
+    last = stream(state, 99.0, 30, 1 / 30)
+    h = state.health(now=last + 0.01)
+    assert h["status"] == "ok", h
+    assert h["reasons"] == [] and h["problems"] == []
+    assert h["gated_share"] == 1.0 and h["costmaps_in_window"] == 30 and h["ungated_in_window"] == 0
+    assert h["method"] == "drm_rgf" and h["gated"] is True
+
+
+def test_mostly_ungated_costmaps_are_degraded_and_say_so(state: MonitorState) -> None:
+    """The overloaded host: most costmaps fused without a DRM-Net map, fusion not in fallback."""
+    beat(state, 10.0)
+    t = 9.0
+    for k in range(420):
+        t = 9.0 + k * (0.99 / 420)
+        state.on_costmap(make_costmap(k, gated=k % 50 == 0), received_ns=0, now=t)
+    h = state.health(now=t)
+    assert h["status"] == "degraded"
+    assert h["reasons"] == ["ungated_frames"]
+    assert h["problems"] == [
+        "411 of 420 costmaps in the last 1 s were fused without reliability gating "
+        "(method validity_gating); more than 2 % is not allowed"
+    ]
+    assert h["gated_share"] == pytest.approx(9 / 420, abs=1e-4)
+    assert h["costmaps_in_window"] == 420 and h["ungated_in_window"] == 411
+    assert h["fallback"] is False and h["method"] == "validity_gating" and h["gated"] is False
+
+
+def test_ungated_share_threshold_is_strictly_more_than_the_limit(state: MonitorState) -> None:
+    beat(state, 5.0)
+    last = stream(state, 4.5, 50, 0.01, ungated_every=50)  # 1 of 50 = 2 %: allowed
+    assert state.health(now=last)["status"] == "ok"
+    assert state.health(now=last)["gated_share"] == 0.98
+    state.on_costmap(make_costmap(99, gated=False), received_ns=0, now=last + 0.001)  # 2 of 51
+    h = state.health(now=last + 0.001)
+    assert h["reasons"] == ["ungated_frames"] and h["ungated_in_window"] == 2
+
+
+def test_ungated_frames_leave_the_window(state: MonitorState) -> None:
+    beat(state, 3.0)
+    stream(state, 2.0, 10, 0.01, ungated_every=1)  # 10 ungated at 2.00 .. 2.09
+    assert state.health(now=2.1)["reasons"] == ["ungated_frames"]
+    last = stream(state, 2.5, 30, 1 / 30)  # gated from 2.5 to ~3.47
+    beat(state, last)
+    h = state.health(now=last)
+    assert h["status"] == "ok" and h["costmaps_in_window"] == 30 and h["gated_share"] == 1.0
+
+
+def test_custom_window_and_share() -> None:
+    st = MonitorState(MonitorSettings(robot_id=RID, gate_window_s=0.5, max_ungated_share=0.5))
+    beat(st, 1.0)
+    last = stream(st, 0.6, 10, 0.04, ungated_every=2)  # 5 of 10 ungated: exactly the limit
+    h = st.health(now=last)
+    assert h["status"] == "ok" and h["gated_share"] == 0.5 and h["gate_window_s"] == 0.5
+
+
+def test_stale_and_missing_costmap(state: MonitorState) -> None:
+    beat(state, 0.0)
+    h = state.health(now=0.0)
+    assert h["reasons"] == ["no_costmap"] and h["gated_share"] is None and h["method"] is None
+    state.on_costmap(make_costmap(1), received_ns=0, now=0.1)
+    beat(state, 1.2)
+    assert state.health(now=1.05)["status"] == "ok"
+    h = state.health(now=1.2)  # 1.1 s > costmap_stale_s 1.0
+    assert h["status"] == "degraded" and h["reasons"] == ["costmap_stale"]
+    assert h["problems"] == ["last costmap 1.1 s ago (limit 1 s)"]
+    assert h["costmaps_in_window"] == 0 and h["gated_share"] is None
+    assert h["method"] == "drm_rgf"  # the latest one, stale or not
+
+
+def test_missing_stale_and_not_ok_services(state: MonitorState) -> None:
+    state.on_costmap(make_costmap(1), received_ns=0, now=10.0)
+    h = state.health(now=10.0)
+    assert h["reasons"] == ["service_missing"]
+    assert "fusion: no liveliness token" in h["problems"] and "source: no heartbeat yet" in h["problems"]
+    assert h["services"]["fusion"]["reasons"] == ["service_missing"]
+    beat(state, 10.0, states={"fusion": "fallback"})
+    h = state.health(now=10.0)
+    assert h["reasons"] == ["service_not_ok"]
+    assert h["problems"] == ["fusion: state fallback: reliability maps stale"]
+    beat(state, 10.0)
+    state.on_costmap(make_costmap(2), received_ns=0, now=12.0)
+    h = state.health(now=12.5)  # heartbeats 2.5 s old > max(2 s, 3 x 0.5 s)
+    assert h["reasons"] == ["service_missing"]
+    assert all(e["reasons"] == ["service_missing"] for e in h["services"].values())
+    assert "reliability: heartbeat stale (2.5 s > 2.0 s)" in h["problems"]
+
+
+def test_fallback_and_every_reason_at_once(state: MonitorState) -> None:
+    beat(state, 1.0, states={"fusion": "fallback"})
+    state.set_alive({"source", "fusion"})  # reliability died
+    for k in range(5):
+        state.on_costmap(make_costmap(k, gated=False, fallback=True), received_ns=0, now=1.0 + 0.01 * k)
+    h = state.health(now=1.05)
+    assert h["reasons"] == ["fallback", "ungated_frames", "service_missing", "service_not_ok"]
+    assert h["fallback"] is True and h["gated_share"] == 0.0
+    assert len(h["problems"]) == 4
+    later = state.health(now=3.0)
+    assert later["reasons"][0] == "costmap_stale" and "ungated_frames" not in later["reasons"]
+
+
+def test_fleet_health_names_every_robots_reasons() -> None:
+    fleet = FleetState(MonitorSettings(robot_ids=["a", "b"], expected_services=["fusion"]))
+    for rid, gated in (("a", True), ("b", False)):
+        beat(fleet.robots[rid], 5.0)
+        fleet.robots[rid].on_costmap(make_costmap(1, gated=gated, rid=rid), received_ns=0, now=5.0)
+    body = fleet.health(now=5.1)
+    assert body["status"] == "degraded" and body["unhealthy_robots"] == ["b"]
+    assert body["reasons"] == ["ungated_frames"]
+    assert body["problems"][0].startswith("b: 1 of 1 costmaps in the last 1 s were fused without")
+    summary = fleet.summary(now=5.1)
+    assert summary["a"]["gated_share"] == 1.0 and summary["a"]["reasons"] == []
+    assert summary["b"]["gated_share"] == 0.0 and summary["b"]["reasons"] == ["ungated_frames"]
+    assert summary["b"]["method"] == "validity_gating" and summary["b"]["costmaps_in_window"] == 1
+
+
+def test_http_health_robots_and_events_carry_the_reasons() -> None:
+    settings = MonitorSettings(robot_id=RID, expected_services=["fusion"])
+    state = MonitorState(settings)
+    app = create_app(state)
+    state.on_costmap(make_costmap(1, gated=False), received_ns=0)  # arrival: now (monotonic clock)
+    beat(state, time.monotonic())
+    r = get(app, "/health")
+    assert r.status_code == 503
+    body: dict[str, Any] = r.json()
+    assert body["status"] == "degraded" and body["reasons"] == ["ungated_frames"]
+    assert body["gated_share"] == 0.0 and body["costmaps_in_window"] == 1
+    assert body["method"] == "validity_gating" and body["gated"] is False
+    assert get(app, f"/health?robot={RID}").json()["reasons"] == ["ungated_frames"]
+    summary = get(app, "/robots").json()["robots"][RID]
+    assert summary["healthy"] is False and summary["reasons"] == ["ungated_frames"]
+    assert summary["gated_share"] == 0.0
+    events = get(app, "/events?limit=1").text
+    snap = json.loads(events.split("data: ", 1)[1])
+    assert snap["status"] == "degraded" and snap["reasons"] == ["ungated_frames"]
+    assert snap["gated_share"] == 0.0 and snap["method"] == "validity_gating"
+    assert snap["problems"][0].startswith("1 of 1 costmaps")
+    meta = get(app, "/costmap").json()
+    assert meta["gated"] is False and meta["robot_pose"] == [0.5, 0.25, 0.0] and meta["frame_id"] == "odom"

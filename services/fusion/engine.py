@@ -174,15 +174,25 @@ class CostmapEngine:
         T_world_camera: F64,
         reliability: F32 | None = None,
         robot_xy_m: tuple[float, float] | None = None,
+        ungated: bool = False,
     ) -> CostmapSnapshot:
         """Fuse one frame and return the new snapshot; bad input raises ``InputError``, state untouched.
 
         ``depth_m`` float32 (H, W) metres, 0 = no measurement; ``T_world_camera`` float64 (4, 4) rigid;
         ``reliability`` float32 (H, W) in [0, 1], required for ``drm_rgf`` and ignored by baselines;
         ``robot_xy_m`` centre of the rolling window (default: the camera's x, y).
+
+        ``ungated=True`` (drm_rgf only, ``reliability`` must be None): the frame has no reliability map.
+        It is fused with R = 1 on every pixel (validity gating on the same map) and enters the
+        degraded-mode ratio as fully unreliable (ratio 1.0): nothing in it was vouched for.
         """
         rel: F32
-        if self.method == "drm_rgf":
+        if ungated:
+            if self.method != "drm_rgf" or reliability is not None:
+                raise InputError("ungated=True applies to drm_rgf frames without a reliability map")
+            depth = check_depth(depth_m, self.intrinsics)
+            rel = self._ones()
+        elif self.method == "drm_rgf":
             if reliability is None:
                 raise InputError("method drm_rgf needs a reliability map (float32 (H, W) in [0, 1])")
             depth, rel = check_depth_and_reliability(depth_m, reliability, self.intrinsics)
@@ -207,7 +217,10 @@ class CostmapEngine:
             counts = self._rgf_update(depth, rel, pose)
         costs = self._inflate()
         n_pixels = depth.size
-        ratio = self._degraded.ratio(counts.n_low_valid, counts.n_valid, counts.n_low_all, n_pixels)
+        if ungated:
+            ratio = 1.0
+        else:
+            ratio = self._degraded.ratio(counts.n_low_valid, counts.n_valid, counts.n_low_all, n_pixels)
         status = self._degraded.update(ratio)
         self.frame_index += 1
         return CostmapSnapshot(

@@ -1,22 +1,32 @@
-"""The fusion service: pairs frames and reliability maps by sequence number, runs the RGF costmap
-engine and publishes a costmap for every source frame, the degraded ratio and the slow-down trigger.
+"""The fusion service: pairs frames and reliability maps by sequence number, runs the costmap engine and
+publishes a costmap per fused frame, the degraded ratio and the slow-down trigger.
 
-Pairing (``services.fusion.pairing``): frames are fused in sequence order. A frame whose map is here
-is fused with it; a frame the reliability service skipped (a map for a later frame arrived) or whose
-map is late (it waited ``join_wait_periods`` frame periods, kept within ``[join_wait_min_s,
-join_wait_s]``) is fused at once *without* reliability, through the same no-reliability path as the
-fallback below, and counted (``frames_without_reliability``, split into
-``frames_reliability_skipped`` / ``frames_reliability_late`` / ...). Its costmap says ``method:
-validity_gating`` with ``fallback: false``: one frame without its map is not the fallback mode. A map
-that arrives after its frame was fused is counted (``maps_late``).
+Pairing (``services.fusion.pairing``): frames leave in sequence order. A frame whose map is here is
+fused with it. A frame whose map never comes (the reliability service skipped it when behind, or the
+map is later than ``join_wait_periods`` frame periods within ``[join_wait_min_s, join_wait_s]``) goes
+to the ``overload`` policy:
+
+- ``reuse`` (default): fuse it with the newest map that joined its own frame, if that frame is within
+  ``reuse_max_age_s`` / ``reuse_max_translation_m`` / ``reuse_max_rotation_deg`` (``reuse.py``); else
+  do not fuse it;
+- ``drop``: do not fuse it (the costmap rate follows the rate the reliability service sustains);
+- ``fuse``: fuse it with R = 1 (validity gating), published with ``gated: false``.
+
+Every such frame is counted (``frames_without_reliability``, split by why, and by what was done:
+``frames_reused_map`` / ``frames_not_fused`` / ``frames_ungated``). An ungated frame enters the
+degraded-mode ratio as fully unreliable. Methods other than drm_rgf need no maps: they never wait.
 
 Fallback (declared): when no reliability map arrived for ``reliability_timeout_s`` while frames keep
-arriving, the node fuses each
-frame immediately with R = 1 on every pixel. In RGF that passes every valid, in-range measurement at
-full weight through the same projection, grid and hysteresis: exactly the validity/range gating
-baseline, applied to the same map so nothing already observed is lost. While in fallback the costmap
-says ``fallback: true, method: validity_gating``, the heartbeat state is ``fallback`` and the slow-down
-trigger is active with reason ``reliability_stale``. The first fresh map switches back.
+arriving, each frame is fused at once with R = 1 on every pixel: in RGF that is the validity/range
+gating baseline on the same map, so nothing already observed is lost. Such costmaps say
+``fallback: true, gated: false, method: validity_gating``, the heartbeat state is ``fallback`` and the
+slow-down trigger is active (``reliability_stale``). The first fresh map switches back.
+
+The slow-down trigger follows ``slowdown.SlowdownPolicy``: fallback, then too many ungated costmaps in
+the last ``gate_window_s``, then the engine's degraded mode.
+
+``pairing: lossless`` (replays) makes a frame wait for its map until fallback instead of a deadline.
+The engine's kernels are compiled before the first heartbeat says ``ok`` (``warmup``).
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -38,6 +48,8 @@ from schemas import codec, keys
 from schemas.messages import Costmap, ReliabilityMap, RgbdFrame, SlowdownTrigger
 from services.fusion.node_settings import FusionServiceSettings
 from services.fusion.pairing import FramePairing, Reason
+from services.fusion.reuse import MapReuse
+from services.fusion.slowdown import SlowdownPolicy
 
 F32 = npt.NDArray[np.float32]
 FALLBACK_METHOD = "validity_gating"
@@ -67,6 +79,7 @@ class Engine(Protocol):
         T_world_camera: npt.NDArray[np.float64],
         reliability: F32 | None = None,
         robot_xy_m: tuple[float, float] | None = None,
+        ungated: bool = False,
     ) -> Any: ...
 
 
@@ -85,6 +98,32 @@ def occupancy_of(costs: npt.NDArray[np.uint8]) -> npt.NDArray[np.int8]:
     return costs_to_occupancy_grid(costs)
 
 
+def pose_xy_yaw(T_world_camera: npt.NDArray[np.float64]) -> tuple[float, float, float]:
+    """Camera x, y and heading (the optical axis projected on the x-y plane, rad from +x to +y)."""
+    return (
+        float(T_world_camera[0, 3]),
+        float(T_world_camera[1, 3]),
+        float(np.arctan2(T_world_camera[1, 2], T_world_camera[0, 2])),
+    )
+
+
+def warm_up(factory: EngineFactory, settings: FusionServiceSettings) -> None:
+    """Run one frame through a throw-away engine so numba compiles (or loads) every kernel now.
+
+    The inputs have the dtypes and flags of decoded wire messages, so the live frames hit the same
+    compiled specialisations.
+    """
+    k = Intrinsics(width=16, height=12, fx=10.0, fy=10.0, cx=8.0, cy=6.0)
+    engine = factory(settings, k)
+    depth = np.full((k.height, k.width), 1.5, np.float32)
+    pose = np.array([[0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 0.3], [0, 0, 0, 1]], np.float64)
+    pose.flags.writeable = False
+    rel = np.full(depth.shape, 0.9, np.float32)
+    engine.update(depth, pose, rel if settings.method == "drm_rgf" else None)
+    if settings.method == "drm_rgf":
+        engine.update(depth, pose, None, ungated=True)
+
+
 class FusionNode:
     def __init__(
         self,
@@ -98,6 +137,10 @@ class FusionNode:
             transport, rid, "fusion", settings.heartbeat_period_s, settings.max_message_bytes
         )
         self._factory = engine_factory
+        if settings.warmup:
+            t0 = time.perf_counter()
+            warm_up(engine_factory, settings)
+            self.base.log.info("fusion kernels ready in %.1f s", time.perf_counter() - t0)
         self.engine: Engine | None = None
         self.intrinsics: Intrinsics | None = None
         self._frames = transport.subscribe(keys.rgbd(rid), capacity=settings.max_pending)
@@ -109,15 +152,28 @@ class FusionNode:
         self._lock = threading.Lock()
         transport.queryable(keys.costmap(rid), self._answer_costmap)
         transport.queryable(keys.slowdown(rid), self._answer_slowdown)
-        self.pairing: FramePairing[tuple[RgbdFrame, int], ReliabilityMap] = FramePairing(
-            settings.join_wait_s, settings.join_wait_periods, settings.max_pending, settings.join_wait_min_s
+        self.needs_maps = settings.method == "drm_rgf"
+        if settings.pairing == "lossless":
+            wait = settings.reliability_timeout_s
+            self.pairing: FramePairing[tuple[RgbdFrame, int], ReliabilityMap] = FramePairing(
+                wait, 1.0, settings.max_pending, wait
+            )
+        else:
+            self.pairing = FramePairing(
+                settings.join_wait_s,
+                settings.join_wait_periods,
+                settings.max_pending,
+                settings.join_wait_min_s,
+            )
+        self.reuse: MapReuse[ReliabilityMap] = MapReuse(
+            settings.reuse_max_age_s, settings.reuse_max_translation_m, settings.reuse_max_rotation_deg
         )
+        self.policy = SlowdownPolicy(settings.gate_window_s, settings.max_ungated_share)
         self._last_map_mono = time.monotonic()  # startup grace: one timeout before falling back
         self._last_frame_mono: float | None = None
         self.fallback = False
         self._slow_state: tuple[bool, str] | None = None
         self._next_slow = 0.0
-        self._ones: F32 | None = None
         self._last_ratio = 0.0
         self._degraded = False
         self._last_seq = 0
@@ -126,6 +182,9 @@ class FusionNode:
             "maps_in",
             "costmaps_out",
             "frames_without_reliability",
+            "frames_reused_map",
+            "frames_not_fused",
+            "frames_ungated",
             *WITHOUT_RELIABILITY.values(),
             *self.pairing.counters,
         ):
@@ -178,7 +237,9 @@ class FusionNode:
     # ---- the loop --------------------------------------------------------------------------------
     def step(self, timeout_s: float = 0.05) -> int:
         """Wait up to ``timeout_s`` for input, fuse what is ready; the number of costmaps published."""
-        if self.fallback or not self.pairing.pending:
+        if not self.needs_maps:
+            self._maps.drain()  # a method without reliability maps never waits for one
+        if self.fallback or not self.needs_maps or not self.pairing.pending:
             first = self._frames.recv(timeout_s)
             self._take_frames(([first] if first else []) + self._frames.drain())
             self._take_maps(self._maps.drain())
@@ -192,15 +253,15 @@ class FusionNode:
         timeout = self.settings.reliability_timeout_s
         # stale only while frames flow: with no frames at all there is nothing to fall back for
         frames_flowing = self._last_frame_mono is not None and now - self._last_frame_mono <= timeout
-        stale = now - self._last_map_mono > timeout and frames_flowing
+        stale = self.needs_maps and now - self._last_map_mono > timeout and frames_flowing
         if stale and not self.fallback:
             self._enter_fallback(now)
         elif self.fallback and not stale:
             self._leave_fallback()
         # every frame leaves the pairing once, in seq order, with its map or without one
-        for r in self.pairing.release(now, wait_for_maps=not self.fallback):
+        for r in self.pairing.release(now, wait_for_maps=self.needs_maps and not self.fallback):
             frame, received_ns = r.frame
-            published += self._fuse(frame, r.map, r.arrived, received_ns, r.reason)
+            published += self._route(frame, r.map, r.arrived, received_ns, r.reason)
         self.base.counters.update(self.pairing.counters)
         self._publish_slowdown(now)
         # samples the newest-wins buffers overwrote before this loop read them (fusion behind)
@@ -229,7 +290,7 @@ class FusionNode:
         self.base.log.warning("reliability maps are back: %s", self.settings.method)
         self.base.heartbeat(force=True)
 
-    def _fuse(
+    def _route(
         self,
         frame: RgbdFrame,
         rm: ReliabilityMap | None,
@@ -237,28 +298,54 @@ class FusionNode:
         received_ns: int,
         reason: Reason = "joined",
     ) -> int:
+        """Decide how a released frame is fused (with its map, a reused one, ungated, or not at all)."""
+        if not self.needs_maps:
+            return self._fuse(frame, None, arrived, received_ns, gated=True)
+        if rm is not None:
+            self.reuse.keep(rm, frame.T_world_camera, frame.header.stamp_ns)
+            return self._fuse(frame, rm, arrived, received_ns, gated=True)
+        self.base.count("frames_without_reliability")
+        self.base.count(WITHOUT_RELIABILITY.get(reason, "fallback_frames"))
+        if reason == "reset":
+            self.reuse.reset()
+        if reason == "fallback" or self.settings.overload == "fuse":
+            return self._fuse(frame, None, arrived, received_ns, gated=False)
+        if self.settings.overload == "reuse":
+            kept = self.reuse.find(frame.T_world_camera, frame.header.stamp_ns)
+            if kept is not None:
+                self.base.count("frames_reused_map")
+                return self._fuse(frame, kept, arrived, received_ns, gated=True, reused=True)
+        self.base.count("frames_not_fused")
+        return 0
+
+    def _fuse(
+        self,
+        frame: RgbdFrame,
+        rm: ReliabilityMap | None,
+        arrived: float,
+        received_ns: int,
+        gated: bool,
+        reused: bool = False,
+    ) -> int:
         seq = frame.header.seq
         if self.engine is None:
             self.intrinsics = frame.intrinsics()
             self.engine = self._factory(self.settings, self.intrinsics)
         t0 = time.perf_counter()
         depth = frame.depth_m()
-        if rm is None:
-            if self._ones is None or self._ones.shape != depth.shape:
-                self._ones = np.ones(depth.shape, np.float32)
-            reliability = self._ones
-        else:
-            reliability = rm.to_float()
+        reliability = None if rm is None else rm.to_float()
         try:
-            snap = self.engine.update(depth, frame.T_world_camera, reliability)
+            snap = self.engine.update(
+                depth, frame.T_world_camera, reliability, ungated=self.needs_maps and not gated
+            )
         except InputError as exc:
             self.base.count("bad_messages")
             self.base.log.warning("dropped frame seq %d: %s", seq, exc)
             return 0
         update_ms = (time.perf_counter() - t0) * 1e3
-        if rm is None:
-            self.base.count("frames_without_reliability")
-            self.base.count(WITHOUT_RELIABILITY.get(reason, "fallback_frames"))
+        if not gated:
+            self.base.count("frames_ungated")
+        if rm is None or reused:
             timings = dict(frame.header.timings_ms)
         else:
             timings = {**frame.header.timings_ms, **rm.header.timings_ms}
@@ -273,9 +360,11 @@ class FusionNode:
             origin_xy_m=(float(snap.origin_xy_m[0]), float(snap.origin_xy_m[1])),
             occupancy=occupancy_of(snap.costs),
             costs=snap.costs,
-            method=FALLBACK_METHOD if rm is None else self.settings.method,
+            method=self.settings.method if gated else FALLBACK_METHOD,
+            gated=gated,
+            robot_pose=pose_xy_yaw(frame.T_world_camera),
             # the mode: maps stale for reliability_timeout_s (one frame without its map is not it)
-            fallback=rm is None and self.fallback,
+            fallback=not gated and self.fallback,
             low_reliability_ratio=float(np.clip(snap.low_reliability_ratio, 0.0, 1.0)),
             degraded=bool(snap.degraded),
         )
@@ -283,32 +372,34 @@ class FusionNode:
         with self._lock:
             self._latest_costmap = payload
         self._costmap_pub.put(payload)
+        self.policy.record(time.monotonic(), gated)
         self.base.count("costmaps_out")
         self._last_seq = seq
         return 1
 
     def _publish_slowdown(self, now: float) -> None:
-        state: tuple[bool, Literal["clear", "low_reliability", "reliability_stale"]]
-        if self.fallback:
-            state = (True, "reliability_stale")
-        elif self._degraded:
-            state = (True, "low_reliability")
-        else:
-            state = (False, "clear")
+        decision = self.policy.decide(now, self.fallback, self._degraded)
+        state = (decision.active, decision.reason)
         if state == self._slow_state and now < self._next_slow:
             return
         if state != self._slow_state:
-            self.base.log.info("slow-down %s (%s)", "on" if state[0] else "off", state[1])
+            self.base.log.info(
+                "slow-down %s (%s, ungated share %.2f)",
+                "on" if decision.active else "off",
+                decision.reason,
+                decision.ungated_share,
+            )
         self._slow_state = state
         self._next_slow = now + self.settings.slowdown_period_s
         d = self.settings.fusion.degraded
         trig = SlowdownTrigger(
             header=self.base.header(self._last_seq, time.time_ns()),
-            active=state[0],
-            reason=state[1],
+            active=decision.active,
+            reason=decision.reason,
             ratio=self._last_ratio,
             on_threshold=d.on_ratio,
             off_threshold=d.off_ratio,
+            ungated_share=decision.ungated_share,
         )
         payload = codec.encode(trig)
         with self._lock:

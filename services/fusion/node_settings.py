@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field
 
 from glareguard.bus.settings import BusSettings
@@ -34,6 +36,34 @@ class FusionServiceSettings(BaseModel):
         gt=0,
         description="but at least this long (the reliability stage's own latency), whatever the rate",
     )
+    overload: Literal["drop", "reuse", "fuse"] = Field(
+        default="reuse",
+        description="a frame whose reliability map never comes (the reliability service skipped it or "
+        "it is late): reuse the newest map within the reuse_* bounds, else drop the frame (reuse); "
+        "drop it (drop); or fuse it ungated with validity gating (fuse, counted and flagged)",
+    )
+    reuse_max_age_s: float = Field(
+        default=0.1, ge=0, description="reuse a map for frames captured at most this long from its frame"
+    )
+    reuse_max_translation_m: float = Field(
+        default=0.05, ge=0, description="... while the camera moved at most this far"
+    )
+    reuse_max_rotation_deg: float = Field(default=3.0, ge=0, description="... and turned at most this much")
+    pairing: Literal["live", "lossless"] = Field(
+        default="live",
+        description="live: a frame waits join_wait_* for its map; lossless (replays): it waits until the "
+        "map comes or reliability_timeout_s passes without any map",
+    )
+    gate_window_s: float = Field(
+        default=1.0, gt=0, description="window of the ungated-share rule of the slow-down"
+    )
+    max_ungated_share: float = Field(
+        default=0.02,
+        ge=0,
+        lt=1,
+        description="slow down (reason ungated_frames) when more of the window's costmaps were ungated",
+    )
+    warmup: bool = Field(default=True, description="compile the fusion kernels before the first frame")
     reliability_timeout_s: float = Field(
         default=1.0, gt=0, description="no reliability map for this long: fall back to validity gating"
     )

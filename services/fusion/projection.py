@@ -128,7 +128,9 @@ def check_camera_pose(pose: object) -> F64:
     if not np.issubdtype(pose.dtype, np.floating):
         raise InputError(f"T_world_camera must be a float array, got dtype {pose.dtype}")
     check_pose(pose, "T_world_camera")
-    return np.ascontiguousarray(pose, dtype=np.float64)
+    # A copy, never a view: a pose decoded from the wire is read-only, and numba compiles (and caches)
+    # a separate kernel for read-only arrays, which would stall the first live frame.
+    return np.array(pose, dtype=np.float64, order="C", copy=True)
 
 
 def valid_mask(depth_m: F32, sensor: SensorSettings) -> npt.NDArray[np.bool_]:

@@ -75,13 +75,23 @@ class FakeEngine:
     fail_next: bool = False
     degraded: bool = False
 
+    ungated: list[bool] = field(default_factory=list)
+
     def update(
-        self, depth_m: Any, T_world_camera: Any, reliability: Any = None, robot_xy_m: Any = None
+        self,
+        depth_m: Any,
+        T_world_camera: Any,
+        reliability: Any = None,
+        robot_xy_m: Any = None,
+        ungated: bool = False,
     ) -> Any:
         if self.fail_next:
             self.fail_next = False
             raise InputError("depth has the wrong shape")
-        mean = float(np.mean(reliability))
+        if ungated and reliability is not None:
+            raise InputError("ungated frames come without a reliability map")
+        self.ungated.append(ungated)
+        mean = 1.0 if reliability is None else float(np.mean(reliability))
         self.updates.append(mean)
         costs = np.full((4, 4), 254 if mean >= 0.5 else 0, np.uint8)
         return FakeSnapshot(

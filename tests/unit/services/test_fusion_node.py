@@ -20,6 +20,7 @@ class Rig:
     def __init__(self, **overrides: Any) -> None:
         hub = MemoryHub()
         self.engine = FakeEngine()
+        overrides.setdefault("warmup", False)  # nothing to compile in the fake engine
         settings = FusionServiceSettings(robot_id=RID, **overrides)
         self.node = FusionNode(settings, MemoryTransport(hub), lambda s, k: self.engine)
         self.bus = MemoryTransport(hub)
@@ -66,29 +67,72 @@ def test_joins_frame_and_map_by_seq_in_either_order() -> None:
     assert {"fusion.update", "fusion.join_wait", "reliability.infer"} <= set(out[0].header.timings_ms)
 
 
-def test_frames_the_reliability_service_skipped_are_fused_without_reliability_and_counted() -> None:
-    rig = Rig()
+def test_overload_fuse_fuses_skipped_frames_ungated_and_counts_them() -> None:
+    rig = Rig(overload="fuse")
     for seq in (1, 2, 3):
         rig.frames.put(codec.encode(frame(seq)))
     rig.maps.put(codec.encode(rmap(3, 0.2)))
     rig.node.step(0.0)
     out = rig.out()
     # a costmap for every frame, in order; 1 and 2 through the no-reliability path (R = 1)
-    assert [(c.header.seq, c.method, c.fallback) for c in out] == [
-        (1, "validity_gating", False),
-        (2, "validity_gating", False),
-        (3, "drm_rgf", False),
+    assert [(c.header.seq, c.method, c.gated, c.fallback) for c in out] == [
+        (1, "validity_gating", False, False),
+        (2, "validity_gating", False, False),
+        (3, "drm_rgf", True, False),
     ]
     assert rig.engine.updates == pytest.approx([1.0, 1.0, 51 / 255])
+    assert rig.engine.ungated == [True, True, False]  # counted as fully unreliable by the engine
     assert "reliability.infer" not in out[0].header.timings_ms
     c = rig.node.base.counters
     assert (c["frames_without_reliability"], c["frames_reliability_skipped"], c["costmaps_out"]) == (2, 2, 3)
-    assert c["fallback_frames"] == 0 and not rig.node.fallback
+    assert c["frames_ungated"] == 2 and c["fallback_frames"] == 0 and not rig.node.fallback
     assert rig.node.base.state == "ok"  # a frame without its map is not the fallback mode
+    # 2 of 3 costmaps in the window were ungated: the slow-down says so
+    trig = codec.decode(rig.slow.drain()[-1].payload, SlowdownTrigger)
+    assert (trig.active, trig.reason) == (True, "ungated_frames")
+    assert trig.ungated_share == pytest.approx(2 / 3)
+
+
+def test_overload_drop_fuses_only_frames_with_their_map() -> None:
+    rig = Rig(overload="drop")
+    for seq in (1, 2, 3):
+        rig.frames.put(codec.encode(frame(seq)))
+    rig.maps.put(codec.encode(rmap(3, 0.2)))
+    rig.node.step(0.0)
+    assert [(c.header.seq, c.method, c.gated) for c in rig.out()] == [(3, "drm_rgf", True)]
+    c = rig.node.base.counters
+    assert (c["frames_without_reliability"], c["frames_not_fused"], c["frames_ungated"]) == (2, 2, 0)
+    trig = codec.decode(rig.slow.drain()[-1].payload, SlowdownTrigger)
+    assert (trig.active, trig.ungated_share) == (False, 0.0)
+
+
+def test_overload_reuse_takes_the_newest_map_within_its_bounds() -> None:
+    rig = Rig()  # overload: reuse is the default
+    assert rig.node.settings.overload == "reuse"
+    t0 = time.time_ns()
+    rig.frames.put(codec.encode(frame(1, stamp_ns=t0)))
+    rig.maps.put(codec.encode(rmap(1, 0.8)))
+    rig.node.step(0.0)
+    # 2 is 33 ms after the map's frame: reused; 3 is 0.5 s after it: too old, not fused
+    rig.frames.put(codec.encode(frame(2, stamp_ns=t0 + 33_000_000)))
+    rig.frames.put(codec.encode(frame(3, stamp_ns=t0 + 500_000_000)))
+    rig.frames.put(codec.encode(frame(4, stamp_ns=t0 + 533_000_000)))
+    rig.maps.put(codec.encode(rmap(4, 0.2)))
+    rig.node.step(0.0)
+    out = rig.out()
+    assert [(c.header.seq, c.method, c.gated) for c in out] == [
+        (1, "drm_rgf", True),
+        (2, "drm_rgf", True),
+        (4, "drm_rgf", True),
+    ]
+    assert rig.engine.updates == pytest.approx([204 / 255, 204 / 255, 51 / 255])
+    c = rig.node.base.counters
+    assert (c["frames_reused_map"], c["frames_not_fused"], c["frames_ungated"]) == (1, 1, 0)
+    assert out[0].robot_pose == (0.0, 0.0, 0.0)
 
 
 def test_a_frame_whose_map_is_late_is_fused_at_its_deadline_and_the_map_counted() -> None:
-    rig = Rig(join_wait_s=0.05)
+    rig = Rig(join_wait_s=0.05, overload="fuse")
     rig.frames.put(codec.encode(frame(4)))
     rig.maps.put(codec.encode(rmap(4)))  # reliability is alive
     rig.node.step(0.0)
@@ -107,7 +151,7 @@ def test_a_frame_whose_map_is_late_is_fused_at_its_deadline_and_the_map_counted(
 
 
 def test_the_deadline_follows_the_source_rate() -> None:
-    rig = Rig(join_wait_s=1.0, join_wait_periods=2.0, join_wait_min_s=0.01)
+    rig = Rig(join_wait_s=1.0, join_wait_periods=2.0, join_wait_min_s=0.01, overload="fuse")
     t0 = time.time_ns()
     rig.maps.put(codec.encode(rmap(0)))
     for seq in (1, 2, 3):  # stamps 20 ms apart: a 50 Hz source, a 40 ms deadline
@@ -121,7 +165,7 @@ def test_the_deadline_follows_the_source_rate() -> None:
 
 
 def test_fallback_when_maps_stop_and_recovery_when_they_return() -> None:
-    rig = Rig(reliability_timeout_s=0.2, join_wait_s=0.05)
+    rig = Rig(reliability_timeout_s=0.2, join_wait_s=0.05, overload="fuse", gate_window_s=0.2)
     rig.frames.put(codec.encode(frame(1)))
     rig.maps.put(codec.encode(rmap(1)))
     rig.node.step(0.0)
@@ -139,7 +183,9 @@ def test_fallback_when_maps_stop_and_recovery_when_they_return() -> None:
     rig.frames.put(codec.encode(frame(2000)))
     rig.node.step(0.0)
     out = rig.out()
-    assert [(c.header.seq, c.fallback, c.method) for c in out] == [(2000, True, "validity_gating")]
+    assert [(c.header.seq, c.fallback, c.method, c.gated) for c in out] == [
+        (2000, True, "validity_gating", False)
+    ]
     assert rig.engine.updates[-1] == 1.0  # R = 1 on every pixel: validity gating
     beats = [codec.decode(s.payload, Heartbeat) for s in rig.status.drain()]
     assert beats[-1].state == "fallback" and "validity gating" in beats[-1].detail
@@ -152,7 +198,19 @@ def test_fallback_when_maps_stop_and_recovery_when_they_return() -> None:
     assert not rig.node.fallback
     assert [(c.header.seq, c.fallback) for c in rig.out()] == [(2001, False)]
     trig = [codec.decode(s.payload, SlowdownTrigger) for s in rig.slow.drain()]
-    assert (trig[-1].active, trig[-1].reason) == (False, "clear")
+    # the ungated costmaps of the last gate_window_s keep the slow-down on until they age out
+    assert (trig[-1].active, trig[-1].reason) == (True, "ungated_frames")
+    seq = [2002]
+
+    def gated_frame() -> bool:
+        rig.frames.put(codec.encode(frame(seq[0])))
+        rig.maps.put(codec.encode(rmap(seq[0])))
+        seq[0] += 1
+        rig.node.step(0.01)
+        last = [codec.decode(s.payload, SlowdownTrigger) for s in rig.slow.drain()]
+        return bool(last) and (last[-1].active, last[-1].reason) == (False, "clear")
+
+    rig.run_until(gated_frame)
     assert codec.decode(rig.status.drain()[-1].payload, Heartbeat).state == "ok"
     assert rig.node.base.counters["fallback_entered"] == 1
 
@@ -214,3 +272,46 @@ def test_no_fallback_while_no_frames_arrive() -> None:
     assert not rig.node.fallback  # nothing to fuse: not a reliability problem
     rig.feed_frames_until_fallback()
     assert rig.node.fallback
+
+
+def test_a_method_without_maps_never_waits_and_is_labelled_by_its_name() -> None:
+    rig = Rig(method="spatial_median", reliability_timeout_s=0.1)
+    rig.frames.put(codec.encode(frame(1)))
+    rig.node.step(0.0)
+    assert [(c.method, c.gated) for c in rig.out()] == [("spatial_median", True)]
+    deadline = time.monotonic() + 0.3
+    seq = 2
+    while time.monotonic() < deadline:  # frames without any map: not a fallback for a baseline
+        rig.frames.put(codec.encode(frame(seq)))
+        seq += 1
+        rig.node.step(0.01)
+    assert not rig.node.fallback
+    assert {(c.method, c.gated, c.fallback) for c in rig.out()} == {("spatial_median", True, False)}
+
+
+def test_lossless_pairing_waits_for_the_map_until_the_reliability_timeout() -> None:
+    rig = Rig(pairing="lossless", reliability_timeout_s=0.5, join_wait_s=0.01, join_wait_min_s=0.01)
+    rig.frames.put(codec.encode(frame(1)))
+    rig.maps.put(codec.encode(rmap(1)))
+    rig.node.step(0.0)
+    rig.frames.put(codec.encode(frame(2)))
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 0.2:  # far past the live deadline (10 ms): still waiting
+        rig.node.step(0.01)
+    assert [c.header.seq for c in rig.out()] == [1]
+    rig.maps.put(codec.encode(rmap(2)))
+    rig.run_until(lambda: rig.node.base.counters["costmaps_out"] == 2)
+    assert [(c.header.seq, c.gated) for c in rig.out()] == [(2, True)]
+    assert rig.node.base.counters["frames_without_reliability"] == 0
+
+
+def test_warm_up_compiles_the_real_engine_before_the_first_frame() -> None:
+    from services.fusion.node import default_engine, warm_up
+
+    settings = FusionServiceSettings(robot_id=RID)
+    t0 = time.perf_counter()
+    warm_up(default_engine, settings)  # compiles or loads the numba kernels
+    first = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    warm_up(default_engine, settings)
+    assert time.perf_counter() - t1 < max(0.5, first)  # nothing left to compile the second time

@@ -37,6 +37,17 @@ class Estimator(Protocol):
     ) -> F32: ...
 
 
+def warm_up(estimator: Estimator, height: int = 480, width: int = 848) -> None:
+    """Two predictions on a blank frame (the second with a previous depth), so ONNX Runtime plans its
+    graph and numba compiles the resize kernels before the first live frame. The colour image is
+    read-only, as one decoded from the wire is (numba compiles read-only arrays separately)."""
+    rgb = np.zeros((height, width, 3), np.uint8)
+    rgb.flags.writeable = False
+    depth = np.full((height, width), 1.5, np.float32)
+    estimator.predict(rgb, depth, None)
+    estimator.predict(rgb, depth, depth.copy())
+
+
 class ReliabilityNode:
     def __init__(
         self, settings: ReliabilityServiceSettings, transport: Transport, estimator: Estimator
@@ -48,6 +59,10 @@ class ReliabilityNode:
         )
         self.estimator = estimator
         estimator.setup()
+        if settings.warmup:
+            t0 = time.perf_counter()
+            warm_up(estimator)
+            self.base.log.info("reliability model ready in %.1f s", time.perf_counter() - t0)
         self.base.mode = estimator.model_id
         self._frames = transport.subscribe(keys.rgbd(rid), capacity=1)
         self._pub = transport.publisher(keys.reliability(rid))

@@ -24,5 +24,6 @@ class ReliabilityServiceSettings(BaseModel):
     )
     bits: Literal[8, 16] = Field(default=8, description="quantisation of published maps")
     use_temporal: bool = Field(default=True, description="feed |D_t - D_t-1| from the previous served frame")
+    warmup: bool = Field(default=True, description="run the model on a blank frame before the first one")
     heartbeat_period_s: float = Field(default=0.5, gt=0)
     max_message_bytes: int = Field(default=DEFAULT_MAX_BYTES, gt=0)

@@ -16,7 +16,7 @@ from tests.unit.services.fakes import RID, FakeEstimator, frame
 def rig() -> tuple[ReliabilityNode, FakeEstimator, MemoryTransport, object]:
     hub = MemoryHub()
     est = FakeEstimator()
-    node = ReliabilityNode(ReliabilityServiceSettings(robot_id=RID), MemoryTransport(hub), est)
+    node = ReliabilityNode(ReliabilityServiceSettings(robot_id=RID, warmup=False), MemoryTransport(hub), est)
     other = MemoryTransport(hub)
     out = other.subscribe(keys.reliability(RID), capacity=16)
     return node, est, other, out
@@ -67,3 +67,10 @@ def test_bad_messages_are_counted_and_dropped() -> None:
     assert out.drain() == []  # type: ignore[attr-defined]
     pub.put(codec.encode(frame(11)))
     assert node.step(0.0) is True  # still running
+
+
+def test_warm_up_runs_the_model_before_the_first_frame() -> None:
+    hub = MemoryHub()
+    est = FakeEstimator()
+    ReliabilityNode(ReliabilityServiceSettings(robot_id=RID), MemoryTransport(hub), est)
+    assert est.set_up and est.calls == [(True, False), (True, True)]

@@ -31,10 +31,11 @@ class _NotWatched(Exception):
 
 
 def _event(state: MonitorState) -> dict[str, Any]:
-    health = state.health()
-    lat = state.latency.summary().get(END_TO_END, {})
+    now = time.monotonic()
+    health = state.health(now)
+    lat = state.latency.summary(now).get(END_TO_END, {})
     meta = state.costmap_meta()
-    slow = state.slowdown()
+    slow = state.slowdown(now)
     return {
         "t": time.time(),
         "robot_id": state.robot_id,
@@ -55,7 +56,11 @@ def _event(state: MonitorState) -> dict[str, Any]:
         "e2e_p50_ms": lat.get("p50"),
         "e2e_p99_ms": lat.get("p99"),
         "slowdown_active": slow.get("active"),
+        "slowdown_reason": slow.get("reason"),
         "ratio": slow.get("ratio"),
+        "ungated_share": slow.get("ungated_share"),
+        "effective_active": slow["effective_active"],
+        "effective_reasons": slow["effective_reasons"],
     }
 
 
@@ -116,7 +121,8 @@ def create_app(fleet: FleetState | MonitorState, stopping: Callable[[], bool] | 
 
     @app.get(
         "/slowdown",
-        summary="Slow-down trigger state, ratio, thresholds and recent transitions",
+        summary="Fusion's slow-down trigger (state, reason, ratio, thresholds, transitions) and the "
+        "effective slow-down (trigger active or health degraded)",
         responses=NOT_WATCHED,
     )
     def slowdown(robot: str | None = Query(None, description=ROBOT_HELP)) -> dict[str, Any]:

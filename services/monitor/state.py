@@ -59,6 +59,7 @@ class MonitorState:
         self._rgb: npt.NDArray[np.uint8] | None = None
         self._reliability_meta: dict[str, Any] = {}
         self._slowdown: SlowdownTrigger | None = None
+        self._slowdown_mono: float | None = None
         self._transitions: deque[dict[str, Any]] = deque(maxlen=settings.transitions_kept)
         self.started_mono = time.monotonic()
         self.counters: dict[str, int] = {
@@ -114,8 +115,10 @@ class MonitorState:
         with self._lock:
             self._rgb = np.ascontiguousarray(rgb[::stride, ::stride])
 
-    def on_slowdown(self, trig: SlowdownTrigger) -> None:
+    def on_slowdown(self, trig: SlowdownTrigger, now: float | None = None) -> None:
+        t = time.monotonic() if now is None else now
         with self._lock:
+            self._slowdown_mono = t
             prev = self._slowdown
             self.counters["slowdown_received"] += 1
             if prev is None or prev.active != trig.active or prev.reason != trig.reason:
@@ -126,6 +129,7 @@ class MonitorState:
                         "active": trig.active,
                         "reason": trig.reason,
                         "ratio": trig.ratio,
+                        "ungated_share": trig.ungated_share,
                     }
                 )
             self._slowdown = trig
@@ -213,21 +217,38 @@ class MonitorState:
             "max_ungated_share": s.max_ungated_share,
         }
 
-    def slowdown(self) -> dict[str, Any]:
+    def slowdown(self, now: float | None = None) -> dict[str, Any]:
+        """Fusion's latest trigger (its fields as sent, ``known`` false before the first) and the
+        effective slow-down: ``effective_active`` is the trigger's ``active`` OR a degraded health,
+        ``effective_reasons`` the trigger's reason while it is active plus the health reasons."""
+        t = time.monotonic() if now is None else now
+        health = self.health(t)
         with self._lock:
             trig = self._slowdown
+            trig_mono = self._slowdown_mono
             transitions = list(self._transitions)
+        fusion_active = bool(trig is not None and trig.active)
+        effective = {
+            "effective_active": fusion_active or health["status"] != "ok",
+            "effective_reasons": _unique(
+                [*([trig.reason] if trig is not None and trig.active else []), *health["reasons"]]
+            ),
+            "health_status": health["status"],
+        }
         if trig is None:
-            return {"known": False, "active": None, "transitions": transitions}
+            return {"known": False, "active": None, "transitions": transitions, **effective}
         return {
             "known": True,
             "active": trig.active,
             "reason": trig.reason,
             "ratio": trig.ratio,
+            "ungated_share": trig.ungated_share,
             "on_threshold": trig.on_threshold,
             "off_threshold": trig.off_threshold,
             "seq": trig.header.seq,
+            "age_s": None if trig_mono is None else round(t - trig_mono, 3),
             "transitions": transitions,
+            **effective,
         }
 
     def costmap(self) -> Costmap | None:

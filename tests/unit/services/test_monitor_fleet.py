@@ -208,11 +208,16 @@ def test_slowdown_events_and_metrics_by_robot(fleet_rig: Any) -> None:
     svc_bus.publisher(keys.slowdown("beta")).put(codec.encode(trig))
     svc_bus.publisher(keys.costmap("alpha")).put(codec.encode(costmap("alpha", 2, rows=2)))
     node.pump(0.0)
-    assert get(app, "/slowdown").json() == {
+    alpha = get(app, "/slowdown").json()
+    assert alpha == {
         "robot_id": "alpha",
         "known": False,
         "active": None,
         "transitions": [],
+        # no trigger from alpha's fusion, but alpha is not healthy (no heartbeat): slow down anyway
+        "effective_active": True,
+        "effective_reasons": ["service_missing"],
+        "health_status": "degraded",
     }
     sd = get(app, "/slowdown?robot=beta").json()
     assert sd["active"] is True and sd["ratio"] == 0.6 and len(sd["transitions"]) == 1

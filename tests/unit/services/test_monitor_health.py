@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from schemas.messages import Costmap, Header, Heartbeat
+from schemas.messages import Costmap, Header, Heartbeat, SlowdownReason, SlowdownTrigger
 from services.monitor.app import create_app
 from services.monitor.settings import MonitorSettings
 from services.monitor.state import REASONS, FleetState, MonitorState
@@ -230,3 +230,72 @@ def test_http_health_robots_and_events_carry_the_reasons() -> None:
     assert snap["problems"][0].startswith("1 of 1 costmaps")
     meta = get(app, "/costmap").json()
     assert meta["gated"] is False and meta["robot_pose"] == [0.5, 0.25, 0.0] and meta["frame_id"] == "odom"
+
+
+def trigger(
+    active: bool, reason: SlowdownReason = "clear", ratio: float = 1e-12, ungated: float = 0.0
+) -> SlowdownTrigger:
+    return SlowdownTrigger(
+        header=Header(robot_id=RID, seq=3, stamp_ns=1),
+        active=active,
+        reason=reason,
+        ratio=ratio,
+        ungated_share=ungated,
+        on_threshold=0.3,
+        off_threshold=0.2,
+    )
+
+
+def test_effective_slowdown_is_on_when_health_is_degraded_even_if_fusion_says_clear(
+    state: MonitorState,
+) -> None:
+    """Today's failure: fusion's trigger says clear (ratio 1e-12) while most maps are ungated."""
+    beat(state, 2.0)
+    stream(state, 1.5, 20, 0.02, ungated_every=2)
+    state.on_slowdown(trigger(False), now=1.9)
+    sd = state.slowdown(now=1.95)
+    assert sd["known"] is True and sd["active"] is False and sd["reason"] == "clear"  # fusion's, as sent
+    assert sd["ratio"] == 1e-12 and sd["ungated_share"] == 0.0 and sd["age_s"] == pytest.approx(0.05)
+    assert sd["effective_active"] is True and sd["effective_reasons"] == ["ungated_frames"]
+    assert sd["health_status"] == "degraded"
+
+
+def test_effective_slowdown_follows_an_active_trigger_and_clears_with_both(state: MonitorState) -> None:
+    beat(state, 2.0)
+    last = stream(state, 1.5, 20, 0.02)
+    state.on_slowdown(trigger(True, "low_reliability", ratio=0.4), now=last)
+    sd = state.slowdown(now=last)
+    assert sd["effective_active"] is True and sd["effective_reasons"] == ["low_reliability"]
+    state.on_slowdown(trigger(True, "ungated_frames", ungated=0.5), now=last)
+    state.on_costmap(make_costmap(50, gated=False), received_ns=0, now=last)
+    sd = state.slowdown(now=last)
+    assert sd["effective_reasons"] == ["ungated_frames"]  # fusion's and the monitor's, once
+    assert sd["ungated_share"] == 0.5
+    assert [t["reason"] for t in sd["transitions"]] == ["low_reliability", "ungated_frames"]
+    fresh = stream(state, last + 1.1, 30, 0.01)
+    state.on_slowdown(trigger(False), now=fresh)
+    sd = state.slowdown(now=fresh)
+    assert sd["active"] is False and sd["effective_active"] is False and sd["effective_reasons"] == []
+
+
+def test_effective_slowdown_without_any_trigger(state: MonitorState) -> None:
+    sd = state.slowdown(now=1.0)
+    assert sd["known"] is False and sd["active"] is None
+    assert sd["effective_active"] is True
+    assert sd["effective_reasons"] == ["no_costmap", "service_missing"]
+
+
+def test_http_slowdown_keeps_fusions_fields_and_adds_the_effective_ones() -> None:
+    state = MonitorState(MonitorSettings(robot_id=RID, expected_services=["fusion"]))
+    app = create_app(state)
+    beat(state, time.monotonic())
+    state.on_costmap(make_costmap(1, gated=False), received_ns=0)
+    state.on_slowdown(trigger(False))
+    sd = get(app, "/slowdown").json()
+    for key in ("known", "active", "reason", "ratio", "on_threshold", "off_threshold", "seq", "transitions"):
+        assert key in sd, key
+    assert sd["active"] is False and sd["reason"] == "clear"
+    assert sd["effective_active"] is True and sd["effective_reasons"] == ["ungated_frames"]
+    snap = json.loads(get(app, "/events?limit=1").text.split("data: ", 1)[1])
+    assert snap["slowdown_active"] is False and snap["effective_active"] is True
+    assert snap["effective_reasons"] == ["ungated_frames"] and snap["slowdown_reason"] == "clear"

@@ -15,8 +15,11 @@ from typing import Any
 
 from fastapi import FastAPI, Query, Request
 from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Response, StreamingResponse
+from prometheus_client import generate_latest
 
 from services.monitor.dashboard import DASHBOARD_HTML
+from services.monitor.metrics import CONTENT_TYPE as METRICS_CONTENT_TYPE
+from services.monitor.metrics import fleet_registry
 from services.monitor.render import costmap_png, reliability_png
 from services.monitor.state import END_TO_END, FleetState, MonitorState
 
@@ -72,6 +75,7 @@ def create_app(fleet: FleetState | MonitorState, stopping: Callable[[], bool] | 
     ``/health`` without ``robot`` is the fleet's: 200 only when every watched robot is healthy.
     """
     fleet = fleet if isinstance(fleet, FleetState) else FleetState.of(fleet)
+    registry = fleet_registry(fleet)
     app = FastAPI(
         title="glareguard monitor",
         version="1",
@@ -171,11 +175,12 @@ def create_app(fleet: FleetState | MonitorState, stopping: Callable[[], bool] | 
 
     @app.get(
         "/metrics",
-        summary="Prometheus text exposition, every sample labelled robot=<id>",
+        summary="Prometheus text exposition (prometheus_client), every sample labelled robot=<id> "
+        "but glareguard_fleet_healthy",
         response_class=PlainTextResponse,
     )
     def metrics() -> PlainTextResponse:
-        return PlainTextResponse(fleet.prometheus(), media_type="text/plain; version=0.0.4")
+        return PlainTextResponse(generate_latest(registry), media_type=METRICS_CONTENT_TYPE)
 
     @app.get("/events", summary="Server-sent events: a status snapshot every interval")
     async def events(

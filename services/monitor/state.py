@@ -291,131 +291,10 @@ class MonitorState:
         with self._lock:
             return self._rgb
 
-    def metric_families(self, now: float | None = None) -> list[Family]:
-        """This robot's Prometheus metric families; every sample carries a ``robot`` label."""
-        health = self.health(now)
-        rob = {"robot": self.robot_id}
-        fams: list[Family] = [
-            Family(
-                "glareguard_pipeline_healthy",
-                "gauge",
-                "1 when the robot's pipeline is healthy (see /health)",
-                [(rob, float(health["status"] == "ok"))],
-            ),
-            Family(
-                "glareguard_service_healthy",
-                "gauge",
-                "1 when the service is alive, fresh and ok",
-                [({**rob, "service": n}, float(e["healthy"])) for n, e in health["services"].items()],
-            ),
-            Family(
-                "glareguard_heartbeat_age_seconds",
-                "gauge",
-                "seconds since the service's last heartbeat",
-                [
-                    ({**rob, "service": n}, float(e["heartbeat_age_s"]))
-                    for n, e in health["services"].items()
-                    if e["heartbeat_age_s"] is not None
-                ],
-            ),
-        ]
-        if health["costmap_age_s"] is not None:
-            fams.append(
-                Family(
-                    "glareguard_costmap_age_seconds",
-                    "gauge",
-                    "seconds since the last costmap arrived",
-                    [(rob, float(health["costmap_age_s"]))],
-                )
-            )
-        lat = self.latency.summary(now)
-        fams.append(
-            Family(
-                "glareguard_latency_ms",
-                "gauge",
-                "latency percentiles per stage over the sliding window",
-                [
-                    ({**rob, "stage": st, "quantile": q}, v[f"p{q}"])
-                    for st, v in lat.items()
-                    for q in ("50", "95", "99")
-                ],
-            )
-        )
+    def counter_snapshot(self) -> tuple[dict[str, int], dict[str, dict[str, int]]]:
+        """The monitor's message counters and, per service, the counters of its last heartbeat."""
         with self._lock:
-            counters = dict(self.counters)
-            service_counters = {n: dict(s.heartbeat.counters) for n, s in self._heartbeats.items()}
-            trig = self._slowdown
-        fams.append(
-            Family(
-                "glareguard_monitor_messages_total",
-                "counter",
-                "messages the monitor received or rejected",
-                [({**rob, "kind": k}, float(v)) for k, v in counters.items()],
-            )
-        )
-        fams.append(
-            Family(
-                "glareguard_service_events_total",
-                "counter",
-                "counters reported in service heartbeats",
-                [
-                    ({**rob, "service": n, "counter": k}, float(v))
-                    for n, c in service_counters.items()
-                    for k, v in c.items()
-                ],
-            )
-        )
-        if trig is not None:
-            fams.append(
-                Family(
-                    "glareguard_slowdown_active",
-                    "gauge",
-                    "1 while a slow-down is requested",
-                    [(rob, float(trig.active))],
-                )
-            )
-            fams.append(
-                Family(
-                    "glareguard_low_reliability_ratio",
-                    "gauge",
-                    "smoothed low-reliability pixel ratio",
-                    [(rob, trig.ratio)],
-                )
-            )
-        return fams
-
-    def prometheus(self, now: float | None = None) -> str:
-        """Prometheus text exposition (version 0.0.4) of this robot alone."""
-        return render_prometheus([self.metric_families(now)])
-
-
-@dataclass(frozen=True)
-class Family:
-    """One Prometheus metric family: name, type, help and its (labels, value) samples."""
-
-    name: str
-    kind: str
-    help: str
-    samples: list[tuple[dict[str, str], float]]
-
-
-def render_prometheus(per_robot: list[list[Family]], extra: list[Family] | None = None) -> str:
-    """Text exposition 0.0.4: each family's HELP/TYPE once, then its samples from every robot."""
-    merged: dict[str, Family] = {}
-    for fams in [*per_robot, extra or []]:
-        for f in fams:
-            if f.name in merged:
-                merged[f.name].samples.extend(f.samples)
-            else:
-                merged[f.name] = Family(f.name, f.kind, f.help, list(f.samples))
-    lines: list[str] = []
-    for f in merged.values():
-        lines.append(f"# HELP {f.name} {f.help}")
-        lines.append(f"# TYPE {f.name} {f.kind}")
-        for labels, value in f.samples:
-            lab = ",".join(f'{k}="{v}"' for k, v in labels.items())
-            lines.append(f"{f.name}{{{lab}}} {value:g}" if lab else f"{f.name} {value:g}")
-    return "\n".join(lines) + "\n"
+            return dict(self.counters), {n: dict(s.heartbeat.counters) for n, s in self._heartbeats.items()}
 
 
 class FleetState:
@@ -490,19 +369,6 @@ class FleetState:
         body["robots"] = robots
         body["unhealthy_robots"] = unhealthy
         return body
-
-    def prometheus(self, now: float | None = None) -> str:
-        t = time.monotonic() if now is None else now
-        fleet_ok = not any(not e["healthy"] for e in self.summary(t).values())
-        extra = [
-            Family(
-                "glareguard_fleet_healthy",
-                "gauge",
-                "1 when every watched robot is healthy",
-                [({}, float(fleet_ok))],
-            )
-        ]
-        return render_prometheus([st.metric_families(t) for st in self.robots.values()], extra)
 
 
 def _unique(items: Iterable[str]) -> list[str]:

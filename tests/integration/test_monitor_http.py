@@ -16,6 +16,7 @@ from schemas.messages import Costmap, Header
 from services.monitor.node import MonitorNode
 from services.monitor.settings import MonitorSettings
 from tests.integration.conftest import free_port, wait_for
+from tests.unit.services.test_monitor_metrics import value
 
 
 def test_monitor_serves_health_over_http(router_endpoint: str) -> None:
@@ -62,10 +63,9 @@ def test_monitor_serves_health_over_http(router_endpoint: str) -> None:
 
             wait_for(healthy, 10.0, "monitor /health 200")
             assert httpx.get(f"{base}/costmap", timeout=1.0).json()["rows"] == 3
-            assert (
-                'glareguard_pipeline_healthy{robot="itest"} 1'
-                in httpx.get(f"{base}/metrics", timeout=1.0).text
-            )
+            metrics = httpx.get(f"{base}/metrics", timeout=1.0).text
+            assert value(metrics, "glareguard_pipeline_healthy", robot="itest") == 1
+            assert value(metrics, "glareguard_gated_share", robot="itest") == 1
             # the fusion service goes away: its token disappears and /health turns 503
             fusion.stopping()
             svc_bus.close()
@@ -154,7 +154,7 @@ def test_one_monitor_serves_two_robots_over_http(router_endpoint: str) -> None:
             assert httpx.get(f"{base}/costmap?robot=nope", timeout=1.0).status_code == 404
             metrics = httpx.get(f"{base}/metrics", timeout=1.0).text
             for rid in robots:
-                assert f'glareguard_pipeline_healthy{{robot="{rid}"}} 1' in metrics
+                assert value(metrics, "glareguard_pipeline_healthy", robot=rid) == 1
             # fleet-b goes silent (fusion exits): the fleet is degraded and names fleet-b only
             fusions["fleet-b"].stopping()
             bus_b.close()

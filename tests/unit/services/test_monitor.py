@@ -146,10 +146,14 @@ def test_latency_costmap_png_slowdown_metrics_and_sse(rig: Any) -> None:
     assert get(app, "/reliability").json()["low_ratio"] == 1.0
     sd = get(app, "/slowdown").json()
     assert sd["active"] is False and [t["active"] for t in sd["transitions"]] == [False, True, False]
+    from tests.unit.services.test_monitor_metrics import value
+
     text = get(app, "/metrics").text
-    assert 'glareguard_monitor_messages_total{robot="r1",kind="bad_messages"} 1' in text
-    assert 'glareguard_latency_ms{robot="r1",stage="fusion.update",quantile="99"} 3' in text
-    assert 'glareguard_slowdown_active{robot="r1"} 0' in text
+    assert value(text, "glareguard_monitor_messages_total", robot="r1", kind="bad_messages") == 1
+    assert value(
+        text, "glareguard_latency_seconds", robot="r1", stage="fusion.update", percentile="99"
+    ) == pytest.approx(0.003)
+    assert value(text, "glareguard_slowdown_active", robot="r1") == 0
     events = get(app, "/events?limit=2")
     assert events.headers["content-type"].startswith("text/event-stream")
     assert events.text.count("event: status\n") == 2 and '"costmap_seq": 7' in events.text

@@ -19,6 +19,7 @@ from services.monitor.node import MonitorNode
 from services.monitor.settings import MonitorSettings
 from services.monitor.state import FleetState, MonitorState
 from tests.unit.services.test_monitor import get
+from tests.unit.services.test_monitor_metrics import value
 
 ROBOTS = ["alpha", "beta"]
 
@@ -224,12 +225,13 @@ def test_slowdown_events_and_metrics_by_robot(fleet_rig: Any) -> None:
     events = get(app, "/events?limit=1&robot=beta").text
     assert '"robot_id": "beta"' in events and '"slowdown_active": true' in events
     text = get(app, "/metrics").text
-    assert 'glareguard_slowdown_active{robot="beta"} 1' in text
-    assert 'glareguard_slowdown_active{robot="alpha"}' not in text  # alpha never sent a trigger
-    assert 'glareguard_pipeline_healthy{robot="alpha"} 0' in text  # no heartbeat from alpha's fusion
-    assert 'glareguard_monitor_messages_total{robot="alpha",kind="costmaps_received"} 1' in text
-    assert 'glareguard_monitor_messages_total{robot="beta",kind="costmaps_received"} 0' in text
-    assert "glareguard_fleet_healthy 0" in text
+    assert value(text, "glareguard_slowdown_active", robot="beta") == 1
+    assert value(text, "glareguard_slowdown_active", robot="alpha") is None  # alpha never sent a trigger
+    assert value(text, "glareguard_slowdown_effective_active", robot="alpha") == 1  # ... but is unhealthy
+    assert value(text, "glareguard_pipeline_healthy", robot="alpha") == 0  # no heartbeat from its fusion
+    assert value(text, "glareguard_monitor_messages_total", robot="alpha", kind="costmaps_received") == 1
+    assert value(text, "glareguard_monitor_messages_total", robot="beta", kind="costmaps_received") == 0
+    assert value(text, "glareguard_fleet_healthy") == 0
     # every family is declared once, even with two robots' samples
     assert text.count("# TYPE glareguard_pipeline_healthy gauge") == 1
     assert text.count("glareguard_pipeline_healthy{") == 2

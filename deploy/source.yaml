@@ -16,7 +16,7 @@ sim:
 recording:
   path: null         # a TUM-layout folder, e.g. ../shared/data/real/cleargrasp-d435
   realtime: true
-  loop: true
+  loop: false        # glareguard up --source: --loop
 realsense:
   width: 848
   height: 480

@@ -62,12 +62,76 @@ def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[s
     return out
 
 
-def load_settings(model: type[M], path: Path | None = None, overrides: Iterable[str] = ()) -> M:
-    """Build ``model`` from an optional file and overrides; invalid values raise ``ConfigError``."""
-    data = read_mapping(path) if path is not None else {}
-    data = apply_overrides(data, overrides)
+def _has_path(data: Mapping[str, Any], parts: list[str]) -> bool:
+    node: Any = data
+    for part in parts:
+        if not isinstance(node, Mapping) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
+def origin_of(
+    key: str,
+    path: Path | None,
+    file_data: Mapping[str, Any],
+    overrides: Iterable[str],
+    origins: Mapping[str, str] | None = None,
+) -> str:
+    """Where the value of dotted ``key`` came from: the override (or the flag behind it), the settings
+    file, or the model's default. An override of a section (``a=...``) covers its keys (``a.b``)."""
+    parts = key.split(".")
+    for item in reversed(list(overrides)):  # the last override of a key wins, so it is the one to name
+        okey = item.partition("=")[0].strip()
+        oparts = okey.split(".")
+        if parts[: len(oparts)] == oparts or oparts[: len(parts)] == parts:
+            label = (origins or {}).get(okey)
+            return f"from {label}" if label else f"from --set {item}"
+    if path is not None and _has_path(file_data, parts):
+        return f"from {path}"
+    return "the default"
+
+
+def describe_validation_error(
+    exc: ValidationError,
+    path: Path | None,
+    file_data: Mapping[str, Any],
+    overrides: Iterable[str],
+    origins: Mapping[str, str] | None = None,
+) -> str:
+    """One line per problem: ``key=value (from where): what is wrong``, joined with ``; ``."""
+    items = list(overrides)
+    lines = []
+    for err in exc.errors():
+        loc = [str(p) for p in err.get("loc", ()) if not isinstance(p, int)] or ["(top level)"]
+        key = ".".join(loc)
+        value = err.get("input")
+        shown = repr(value) if not isinstance(value, dict) else "{...}"
+        if len(shown) > 80:
+            shown = shown[:77] + "..."
+        lines.append(f"{key}={shown} ({origin_of(key, path, file_data, items, origins)}): {err['msg']}")
+    return "; ".join(lines)
+
+
+def load_settings(
+    model: type[M],
+    path: Path | None = None,
+    overrides: Iterable[str] = (),
+    origins: Mapping[str, str] | None = None,
+    label: str | None = None,
+) -> M:
+    """Build ``model`` from an optional file and overrides; invalid values raise ``ConfigError``.
+
+    The error is one line that names each bad setting, its value and where it came from (the file,
+    an override, or the flag ``origins`` maps the override's key to); ``label`` (e.g. the service
+    name) starts the line.
+    """
+    items = list(overrides)
+    file_data = read_mapping(path) if path is not None else {}
+    data = apply_overrides(file_data, items)
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        where = f" in {path}" if path is not None else ""
-        raise ConfigError(f"invalid {model.__name__} settings{where}:\n{exc}") from exc
+        what = label or model.__name__
+        detail = describe_validation_error(exc, path, file_data, items, origins)
+        raise ConfigError(f"invalid {what} settings: {detail}") from exc

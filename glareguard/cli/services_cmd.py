@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -19,7 +19,7 @@ schemas_app = typer.Typer(
 
 def _parse_service_sets(items: list[str]) -> dict[str, list[str]]:
     from glareguard.errors import ConfigError
-    from glareguard.launch.service import SERVICES
+    from glareguard.launch.registry import SERVICES
 
     out: dict[str, list[str]] = {}
     for item in items:
@@ -59,15 +59,43 @@ def up_cmd(
     source: Annotated[
         Path | None, typer.Option(help="replay a TUM recording, rosbag2 or .mcap instead of the simulator")
     ] = None,
+    realtime: Annotated[
+        bool,
+        typer.Option(
+            help="with --source: pace by the recording's timestamps like a camera (frames may be skipped) "
+            "instead of processing every frame"
+        ),
+    ] = False,
+    loop: Annotated[bool, typer.Option(help="with --source: start the input again at its end")] = False,
+    on_exit: Annotated[
+        str, typer.Option(help="a service that dies after start-up: restart | report | stop")
+    ] = "restart",
 ) -> None:
-    """Run source + reliability + fusion + monitor on this host (simulated corridor at L2, shipped model)."""
+    """Run source + reliability + fusion + monitor on this host (simulated corridor at L2, shipped model).
+
+    With --source, every frame of the input is processed (the source keeps pace with the slowest
+    stage) and `up` ends at the end of the input with a summary; --realtime keeps camera timing.
+    """
     import signal
 
-    from rich.live import Live
+    from glareguard.errors import ConfigError
 
-    from glareguard.launch.supervisor import START_ORDER, Supervisor, UpOptions, default_config_dir
+    if on_exit not in ("restart", "report", "stop"):
+        raise ConfigError(f"--on-exit {on_exit!r}: choose restart, report or stop")
 
-    overrides = _parse_service_sets(set_ or [])
+    from glareguard.launch.registry import START_ORDER
+    from glareguard.launch.supervisor import Supervisor, UpOptions, default_config_dir
+
+    user_sets = set_ or []
+    overrides = _parse_service_sets(user_sets)
+    origins: dict[str, dict[str, str]] = {}
+    for item in user_sets:
+        name, _, rest = item.partition(":")
+        origins.setdefault(name, {})[rest.partition("=")[0].strip()] = f"--set {item}"
+    origins.setdefault("source", {}).update(
+        {"sim.scene": "--scene", "sim.glare": "--glare", "rate_hz": "--rate"}
+    )
+    origins.setdefault("monitor", {}).update({"host": "--monitor-host", "port": "--monitor-port"})
     services: tuple[str, ...] = START_ORDER
     if foxglove or ros:
         services = (*START_ORDER, "ros")
@@ -75,13 +103,26 @@ def up_cmd(
             f"ros.enabled={str(ros).lower()}",
             f"foxglove.enabled={str(foxglove).lower()}",
         ]
+    replay = source is not None
     if source is not None:
         from glareguard.interop.replay import source_kind
 
+        if not source.exists():
+            raise ConfigError(f"--source {source}: no such file or folder")
+        lossless = not realtime
         overrides.setdefault("source", [])[:0] = [
             f"kind={source_kind(source)}",
             f"recording.path={source.resolve()}",
+            f"recording.loop={str(loop).lower()}",
+            f"recording.realtime={str(realtime).lower()}",
+            f"flow={'lossless' if lossless else 'free'}",
         ]
+        for key in ("kind", "recording.path"):
+            origins["source"].setdefault(key, "--source")
+        origins["source"].setdefault("recording.loop", "--loop")
+        if lossless:
+            overrides.setdefault("fusion", [])[:0] = ["pairing=lossless"]
+            overrides.setdefault("reliability", [])[:0] = ["frame_buffer=2"]  # = the source's flow_window
     opts = UpOptions(
         services=services,
         robot_id=robot_id,
@@ -94,6 +135,8 @@ def up_cmd(
         config_dir=config_dir or default_config_dir(),
         overrides=overrides,
         log_dir=log_dir,
+        origins=origins,
+        on_exit=on_exit,  # type: ignore[arg-type]
     )
     stop = {"now": False}
 
@@ -103,19 +146,67 @@ def up_cmd(
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     t0 = time.monotonic()
+    console.print(f"[bold]glareguard up[/]: starting {', '.join(services)} (zenoh router on {router})")
     with Supervisor(opts) as sup:
+        if "monitor" in services and not sup.monitor_answers():
+            from glareguard.errors import ServiceError
+
+            raise ServiceError(
+                f"the monitor started but {sup.monitor_url()}/health does not answer as this pipeline's "
+                f"(another server on port {monitor_port}?); logs in {sup.log_dir}"
+            )
         console.print(
-            f"[bold]glareguard up[/]: zenoh router on {router}, monitor http://{monitor_host}:{monitor_port}, "
+            f"[bold]glareguard up[/]: ready in {time.monotonic() - t0:.1f} s; monitor {sup.monitor_url()}, "
             f"costmaps on glareguard/{robot_id}/costmap, logs in {sup.log_dir}"
         )
-        with Live(console=console, refresh_per_second=4, transient=False) as live:
-            while not stop["now"] and (duration is None or time.monotonic() - t0 < duration):
-                for name, code in sup.poll():
-                    console.print(f"[red]{name} exited with code {code}[/]: {sup.last_log_line(name)}")
-                live.update(f"[{time.monotonic() - t0:6.1f} s] {sup.status_line()}")
-                time.sleep(0.25)  # status refresh cadence
+        ended = _watch(sup, stop, duration, t0, replay)
         console.print("stopping services…")
-    console.print(f"stopped after {time.monotonic() - t0:.1f} s")
+    _summary(sup, ended, time.monotonic() - t0)
+
+
+def _watch(sup: Any, stop: dict[str, bool], duration: float | None, t0: float, replay: bool) -> str:
+    """Show the status line until Ctrl-C, --duration or the end of the input; why it ended."""
+    from rich.live import Live
+
+    from glareguard.errors import ServiceError
+
+    restarts: dict[str, int] = {}
+    with Live(console=console, refresh_per_second=4, transient=False) as live:
+        while not stop["now"] and (duration is None or time.monotonic() - t0 < duration):
+            for name, code in sup.poll():
+                line = sup.error_line(name)
+                if name == "source" and code == 0:
+                    sup.drain_costmaps()
+                    src = sup.heartbeats.get("source")
+                    detail = "" if src is None else src[0].detail
+                    return detail or ("end of input" if replay else "source finished")
+                console.print(f"[red]{name} exited with code {code}[/]: {line}")
+                policy = sup.opts.on_exit
+                if policy == "restart" and restarts.get(name, 0) < sup.opts.max_restarts:
+                    restarts[name] = restarts.get(name, 0) + 1
+                    console.print(f"restarting {name} ({restarts[name]} of {sup.opts.max_restarts})")
+                    sup.spawn(name)
+                elif policy != "report":
+                    raise ServiceError(f"service {name} exited with code {code}: {line}")
+            live.update(f"[{time.monotonic() - t0:6.1f} s] {sup.status_line()}")
+            time.sleep(0.25)  # status refresh cadence
+    return "stopped" if stop["now"] else "duration reached"
+
+
+def _summary(sup: Any, ended: str, took_s: float) -> None:
+    total, ungated = sup.costmaps_total, sup.costmaps_ungated
+    share = f"{100 * (total - ungated) / total:.1f} % gated" if total else "none"
+    src = sup.heartbeats.get("source")
+    frames = "?" if src is None else src[0].counters.get("frames_out", "?")
+    rel, fus = sup.heartbeats.get("reliability"), sup.heartbeats.get("fusion")
+    skipped = "?" if rel is None else rel[0].counters.get("frames_skipped", "?")
+    without = "?" if fus is None else fus[0].counters.get("frames_without_reliability", "?")
+    console.print(
+        f"{ended}; {frames} frames published, {total} costmaps received ({share}, {ungated} ungated); "
+        f"reliability skipped {skipped} frames; fusion fused {without} without their own map",
+        soft_wrap=True,
+    )
+    console.print(f"stopped after {took_s:.1f} s")
 
 
 def service_cmd(
@@ -125,16 +216,26 @@ def service_cmd(
         list[str] | None, typer.Option("--set", help="key.sub=value override (repeatable)")
     ] = None,
     log_level: Annotated[str, typer.Option(help="python log level")] = "INFO",
+    parent_pid: Annotated[
+        int | None, typer.Option(hidden=True, help="stop when this process is no longer the parent")
+    ] = None,
+    origins: Annotated[
+        str | None, typer.Option(hidden=True, help="JSON {key: flag} naming where overrides came from")
+    ] = None,
 ) -> None:
     """Run one service in this process until SIGINT/SIGTERM."""
+    import json
     import os
 
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from glareguard.launch.service import load_service_settings, run_service
 
     logging.basicConfig(level=log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    settings = load_service_settings(name, config, set_ or [])
-    run_service(name, settings)
+    where: dict[str, str] = json.loads(origins) if origins else {}
+    settings = load_service_settings(name, config, set_ or [], where)
+    run_service(
+        name, settings, config=config, overrides=set_ or [], origins=where, parent_pid=parent_pid
+    )
 
 
 def schemas_generate_cmd(

@@ -1,60 +1,54 @@
-"""Run one service in this process from a settings file in ``deploy/`` plus ``key=value`` overrides.
+"""The one service runtime: run any declared service (``registry.SERVICES``) in this process from a
+settings file in ``deploy/`` plus ``key=value`` overrides.
 
-SIGINT/SIGTERM set a stop event; the node finishes its current step, announces ``stopping`` and the
-Zenoh session closes (every handle is a context manager), so the process exits within a second.
+The runner owns what every service shares: signals (SIGINT/SIGTERM set a stop event; the node
+finishes its current step, announces ``stopping`` and the Zenoh session closes), the transport, the
+parent watch (started by ``glareguard up``, a service stops when that process is gone, however it
+ended), and the translation of start-up errors into one line that names the service, the setting,
+its value and where the value came from.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
+import sys
 import threading
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel
+from glareguard.errors import ConfigError, GlareguardError
+from glareguard.launch.registry import SERVICES, START_ORDER, ServiceSpec, spec
+from glareguard.settings import load_settings, origin_of, read_mapping
 
-from glareguard.errors import ConfigError
-from glareguard.settings import load_settings
-
-SERVICES = ("source", "reliability", "fusion", "monitor", "ros")
-
-
-def settings_model(name: str) -> type[BaseModel]:
-    if name == "source":
-        from services.source.settings import SourceSettings
-
-        return SourceSettings
-    if name == "reliability":
-        from services.reliability.node_settings import ReliabilityServiceSettings
-
-        return ReliabilityServiceSettings
-    if name == "fusion":
-        from services.fusion.node_settings import FusionServiceSettings
-
-        return FusionServiceSettings
-    if name == "monitor":
-        from services.monitor.settings import MonitorSettings
-
-        return MonitorSettings
-    if name == "ros":
-        from glareguard.interop.relay import RelaySettings
-
-        return RelaySettings
-    raise ConfigError(f"unknown service {name!r}; choose one of {', '.join(SERVICES)}")
+__all__ = ["SERVICES", "START_ORDER", "load_service_settings", "run_service", "settings_model"]
 
 
-def load_service_settings(name: str, path: Path | None, overrides: Iterable[str] = ()) -> Any:
+def settings_model(name: str) -> Any:
+    return spec(name).settings_model()
+
+
+def load_service_settings(
+    name: str,
+    path: Path | None,
+    overrides: Iterable[str] = (),
+    origins: Mapping[str, str] | None = None,
+) -> Any:
     """The service's settings; a relative ``bus.config_file`` is resolved against the settings file."""
-    settings: Any = load_settings(settings_model(name), path, overrides)
+    settings: Any = load_settings(settings_model(name), path, overrides, origins, label=name)
     cfg = settings.bus.config_file
     if cfg is not None and not cfg.is_absolute() and path is not None:
         candidate = (path.parent / cfg).resolve()
         settings.bus.config_file = candidate if candidate.exists() else cfg.resolve()
     if settings.bus.config_file is not None and not settings.bus.config_file.is_file():
-        raise ConfigError(f"zenoh config file {settings.bus.config_file} does not exist")
+        where = origin_of("bus.config_file", path, read_mapping(path) if path else {}, overrides, origins)
+        raise ConfigError(
+            f"invalid {name} settings: bus.config_file={str(settings.bus.config_file)!r} ({where}): "
+            "the zenoh config file does not exist"
+        )
     return settings
 
 
@@ -66,45 +60,102 @@ def install_stop_handlers(stop: threading.Event) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
-def run_service(name: str, settings: Any, stop: threading.Event | None = None) -> None:
-    """Open the transport, build the node and run it until ``stop`` (or SIGINT/SIGTERM)."""
+def die_with_parent() -> None:
+    """For ``subprocess.Popen(preexec_fn=...)``: the kernel sends SIGTERM when the parent dies (Linux)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
+def watch_parent(parent_pid: int, stop: threading.Event, period_s: float = 0.5) -> threading.Thread:
+    """Set ``stop`` once ``parent_pid`` is no longer this process's parent (it died: we were
+    re-parented). The portable half of ``die_with_parent``, and it also covers a parent that died
+    before the child could ask the kernel."""
+    log = logging.getLogger("glareguard.runner")
+
+    def loop() -> None:
+        while not stop.wait(period_s):
+            if os.getppid() != parent_pid:
+                log.warning("parent process %d is gone: stopping", parent_pid)
+                stop.set()
+                return
+
+    thread = threading.Thread(target=loop, name="parent-watch", daemon=True)
+    thread.start()
+    return thread
+
+
+def _value(settings: Any, key: str) -> Any:
+    node = settings
+    for part in key.split("."):
+        node = getattr(node, part, None)
+    return node
+
+
+def _start_error(
+    s: ServiceSpec,
+    settings: Any,
+    exc: BaseException,
+    key: str,
+    config: Path | None,
+    overrides: Iterable[str],
+    origins: Mapping[str, str] | None,
+) -> ConfigError:
+    value = _value(settings, key)
+    shown = str(value) if isinstance(value, Path) else value
+    file_data = read_mapping(config) if config is not None and config.is_file() else {}
+    where = origin_of(key, config, file_data, overrides, origins)
+    reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+    return ConfigError(f"{s.name} cannot start: {key}={shown!r} ({where}): {reason}")
+
+
+def run_service(
+    name: str,
+    settings: Any,
+    stop: threading.Event | None = None,
+    *,
+    config: Path | None = None,
+    overrides: Iterable[str] = (),
+    origins: Mapping[str, str] | None = None,
+    parent_pid: int | None = None,
+) -> Any:
+    """Open the transport, build the node and run it until ``stop`` (or SIGINT/SIGTERM); the node's
+    summary. ``config``/``overrides``/``origins``: where the settings came from, for error messages."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # numpy's BLAS threads fight the other core
     from glareguard.bus.zenoh_transport import ZenohTransport
 
+    s = spec(name)
+    items = list(overrides)
     stop = stop or threading.Event()
     if threading.current_thread() is threading.main_thread():
         install_stop_handlers(stop)
+    if parent_pid is not None:
+        watch_parent(parent_pid, stop)
     log = logging.getLogger(f"glareguard.{name}")
+    build = s.builder()
     with ZenohTransport(settings.bus) as bus:
-        if name == "source":
-            from services.source.frames import make_provider
-            from services.source.node import SourceNode
-
-            provider = make_provider(settings)
-            try:
-                n = SourceNode(settings, bus, provider).run(stop)
-            finally:
-                provider.close()
-            log.info("published %d frames", n)
-        elif name == "reliability":
-            from services.reliability.estimator import ReliabilityEstimator
-            from services.reliability.node import ReliabilityNode
-
-            est = ReliabilityEstimator(settings.model_path, settings.threads, settings.providers)
-            ReliabilityNode(settings, bus, est).run(stop)
-        elif name == "fusion":
-            from services.fusion.node import FusionNode
-
-            FusionNode(settings, bus).run(stop)
-        elif name == "monitor":
-            from services.monitor.node import MonitorNode
-
-            node = MonitorNode(settings, bus)
-            log.info("monitor on http://%s:%d", settings.host, settings.port)
-            node.serve(stop)
-        elif name == "ros":
-            from glareguard.interop.relay import run_relay
-
-            log.info("ros relay: %s", run_relay(settings, stop))
-        else:
-            raise ConfigError(f"unknown service {name!r}")
+        try:
+            node = build(settings, bus)
+        except GlareguardError as exc:
+            key = next((k for t, k in s.errors.items() if isinstance(exc, t)), None)
+            if key is None:
+                raise
+            raise _start_error(s, settings, exc, key, config, items, origins) from exc
+        except OSError as exc:
+            key = s.errors.get(OSError)
+            if key is None:
+                raise
+            raise _start_error(s, settings, exc, key, config, items, origins) from exc
+        try:
+            summary = node.run(stop)
+        finally:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+    if summary is not None:
+        log.info("%s: %s", name, summary)
+    return summary

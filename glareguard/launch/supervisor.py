@@ -1,29 +1,46 @@
-"""Start the four services as separate processes on this host, watch them, stop them cleanly.
+"""Start the services as separate processes on this host, watch them, stop them cleanly.
 
 The supervisor process holds the Zenoh router (listening on ``router``, tcp/127.0.0.1:7447 by default,
 so outside clients can connect); every service is a peer that connects to it and listens on a free
 loopback port for direct links. Services run in their own process groups: Ctrl-C reaches only the
 supervisor, which stops them in order (SIGTERM, then SIGKILL after ``grace_s``).
+
+Start-up fails fast: every service's settings are validated here first (a bad value is one line naming
+the service, the setting, the value and the flag or file it came from), then the consumers start and
+the source only once every one of them said ``ok`` (so a replay loses no first frame). A service that
+exits during start-up stops everything with its error line (``StartupError``). Services never outlive
+the supervisor: the kernel sends them SIGTERM when it dies (Linux), and each also watches its parent.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+import urllib.error
+import urllib.request
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Literal
 
 from glareguard.bus.settings import BusSettings
 from glareguard.errors import ServiceError
+from glareguard.launch.registry import START_ORDER
+from glareguard.launch.service import die_with_parent, load_service_settings
 from schemas import codec, keys
 from schemas.messages import Costmap, Heartbeat
 
-START_ORDER = ("monitor", "fusion", "reliability", "source")
+__all__ = ["START_ORDER", "StartupError", "Supervisor", "UpOptions", "default_config_dir"]
+READY_STATES = ("ok", "fallback", "degraded")
+OnExit = Literal["report", "restart", "stop"]
+
+
+class StartupError(ServiceError):
+    """A service exited, or never became ready, while the pipeline was starting."""
 
 
 def default_config_dir() -> Path | None:
@@ -47,6 +64,11 @@ class UpOptions:
     services: tuple[str, ...] = START_ORDER
     log_dir: Path | None = None
     grace_s: float = 5.0
+    # where an override came from, per service: key -> flag (e.g. {"source": {"rate_hz": "--rate"}})
+    origins: dict[str, dict[str, str]] = field(default_factory=dict)
+    startup_timeout_s: float = 90.0
+    on_exit: OnExit = "restart"
+    max_restarts: int = 3
 
 
 @dataclass
@@ -76,6 +98,9 @@ class Supervisor:
         self.e2e_ms: list[float] = []
         self.exits: list[tuple[str, int]] = []
         self._reported: set[int] = set()
+        self.costmaps_total = 0
+        self.costmaps_ungated = 0
+        self._recent: list[tuple[float, bool]] = []  # (arrival, gated) of the last 10 s
 
     # ---- lifecycle -------------------------------------------------------------------------------
     def __enter__(self) -> Supervisor:
@@ -85,26 +110,99 @@ class Supervisor:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    def config_file(self, name: str) -> Path | None:
+        o = self.opts
+        cfg = o.config_dir / f"{name}.yaml" if o.config_dir is not None else None
+        return cfg if cfg is not None and cfg.is_file() else None
+
+    def preflight(self) -> None:
+        """Validate every service's settings here, before anything starts (``ConfigError``, one line)."""
+        for name in self.opts.services:
+            load_service_settings(
+                name, self.config_file(name), self.sets(name), self.opts.origins.get(name, {})
+            )
+
     def start(self) -> None:
         from glareguard.bus.zenoh_transport import ZenohTransport
 
+        self.preflight()
         self.router = ZenohTransport(BusSettings(mode="router", listen=[self.opts.router], connect=[]))
         rid = self.opts.robot_id
         self._status = self.router.subscribe(keys.status(rid), capacity=256)
         self._costmaps = self.router.subscribe(keys.costmap(rid), capacity=1024)
         try:
-            for name in self.opts.services:
+            consumers = [n for n in self.opts.services if n != "source"]
+            for name in consumers:
                 self.spawn(name)
+            self.wait_ready(consumers)
+            if "source" in self.opts.services:
+                self.spawn("source")
+                self.wait_ready(["source"])
         except BaseException:
             self.stop()
             raise
 
-    def command(self, name: str) -> list[str]:
+    def is_ready(self, name: str) -> bool:
+        child = self.children.get(name)
+        seen = self.heartbeats.get(name)
+        return (
+            child is not None
+            and seen is not None
+            and seen[0].pid == child.proc.pid
+            and seen[0].state in READY_STATES
+        )
+
+    def wait_ready(self, names: list[str], timeout_s: float | None = None) -> None:
+        """Until every service in ``names`` sent a ready heartbeat; ``StartupError`` when one exits
+        first (with its error line) or the start-up timeout passes."""
+        deadline = time.monotonic() + (self.opts.startup_timeout_s if timeout_s is None else timeout_s)
+        waiting = list(names)
+        while waiting:
+            for name, code in self.poll():
+                if code == 0 and name == "source":  # a short input may end before we look
+                    waiting = [n for n in waiting if n != name]
+                    continue
+                if name in self.opts.services:
+                    raise StartupError(
+                        f"service {name} exited during start-up (code {code}): {self.error_line(name)}"
+                    )
+            waiting = [n for n in waiting if not self.is_ready(n)]
+            if not waiting:
+                return
+            if time.monotonic() > deadline:
+                raise StartupError(
+                    f"service {', '.join(waiting)} not ready after {self.opts.startup_timeout_s:.0f} s "
+                    f"(logs in {self.log_dir})"
+                )
+            time.sleep(0.05)  # polling interval of a deadline loop
+
+    def monitor_url(self) -> str:
+        return f"http://{self.opts.monitor_host}:{self.opts.monitor_port}"
+
+    def monitor_answers(self, timeout_s: float = 10.0) -> bool:
+        """True once ``/health`` answers as this pipeline's monitor (its process, its robot)."""
+        child = self.children.get("monitor")
+        if child is None:
+            return False
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if child.proc.poll() is not None:
+                return False
+            try:
+                with urllib.request.urlopen(f"{self.monitor_url()}/health", timeout=1.0) as r:
+                    body = json.loads(r.read())
+            except urllib.error.HTTPError as exc:  # 503 while degraded is still an answer
+                body = json.loads(exc.read() or b"{}")
+            except (OSError, ValueError):
+                time.sleep(0.1)  # polling interval of a deadline loop
+                continue
+            pid = body.get("monitor_pid", child.proc.pid)
+            return bool(body.get("robot_id") == self.opts.robot_id and pid == child.proc.pid)
+        return False
+
+    def sets(self, name: str) -> list[str]:
+        """The overrides ``glareguard up`` gives service ``name``: its wiring, the flags, then --set."""
         o = self.opts
-        cmd = [sys.executable, "-m", "glareguard", "service", name]
-        cfg = o.config_dir / f"{name}.yaml" if o.config_dir is not None else None
-        if cfg is not None and cfg.is_file():
-            cmd += ["--config", str(cfg)]
         sets = [
             f"robot_id={o.robot_id}",
             "bus.mode=peer",
@@ -118,8 +216,18 @@ class Supervisor:
             if o.prerender_frames is not None:
                 sets.append(f"sim.prerender_frames={o.prerender_frames}")
         sets += o.overrides.get(name, [])
-        for s in sets:
-            cmd += ["--set", s]
+        return sets
+
+    def command(self, name: str) -> list[str]:
+        cmd = [sys.executable, "-m", "glareguard", "service", name, "--parent-pid", str(os.getpid())]
+        cfg = self.config_file(name)
+        if cfg is not None:
+            cmd += ["--config", str(cfg)]
+        for item in self.sets(name):
+            cmd += ["--set", item]
+        origins = self.opts.origins.get(name)
+        if origins:
+            cmd += ["--origins", json.dumps(origins)]
         return cmd
 
     def spawn(self, name: str) -> Child:
@@ -137,6 +245,7 @@ class Supervisor:
                 stdin=subprocess.DEVNULL,
                 env=env,
                 start_new_session=True,  # Ctrl-C goes to the supervisor only; it stops children in order
+                preexec_fn=die_with_parent,  # and SIGKILL of the supervisor still stops them
             )
         except OSError as exc:
             log_file.close()
@@ -189,10 +298,15 @@ class Supervisor:
                 self.last_costmap = cm
                 self.costmap_times.append(time.monotonic())
                 self.e2e_ms.append((sample.received_ns - cm.header.stamp_ns) / 1e6)
+                self.costmaps_total += 1
+                self.costmaps_ungated += 0 if cm.gated else 1
+                self._recent.append((time.monotonic(), cm.gated))
         cutoff = time.monotonic() - 10.0
         while self.costmap_times and self.costmap_times[0] < cutoff:
             self.costmap_times.pop(0)
             self.e2e_ms.pop(0)
+        while self._recent and self._recent[0][0] < cutoff:
+            self._recent.pop(0)
         exited = []
         for name, child in self.children.items():
             code = child.proc.poll()
@@ -201,6 +315,34 @@ class Supervisor:
                 exited.append((name, code))
                 self.exits.append((name, code))
         return exited
+
+    def drain_costmaps(self, quiet_s: float = 0.5, timeout_s: float = 5.0) -> None:
+        """Take in costmaps until none came for ``quiet_s`` (the tail of a finished input)."""
+        deadline = time.monotonic() + timeout_s
+        last, seen = time.monotonic(), self.costmaps_total
+        while time.monotonic() < deadline and time.monotonic() - last < quiet_s:
+            self.poll()
+            if self.costmaps_total != seen:
+                last, seen = time.monotonic(), self.costmaps_total
+            time.sleep(0.05)  # polling interval of a deadline loop
+
+    def gated_share(self, window_s: float = 10.0) -> float | None:
+        """Share of the costmaps of the last ``window_s`` fused with the reliability gate."""
+        cutoff = time.monotonic() - window_s
+        recent = [g for t, g in self._recent if t >= cutoff]
+        return None if not recent else sum(recent) / len(recent)
+
+    def error_line(self, name: str) -> str:
+        """The service's ``error: ...`` line (what the CLI prints for a glareguard error), else its
+        last log line."""
+        try:
+            lines = self.children[name].log_path.read_text(errors="replace").strip().splitlines()
+        except (OSError, KeyError):
+            return ""
+        for line in reversed(lines):
+            if line.startswith("error: "):
+                return line[len("error: ") :]
+        return lines[-1] if lines else "(no output)"
 
     def last_log_line(self, name: str) -> str:
         try:
@@ -237,4 +379,8 @@ class Supervisor:
         p50 = sorted(self.e2e_ms)[len(self.e2e_ms) // 2] if self.e2e_ms else float("nan")
         cm = self.last_costmap
         slow = "?" if cm is None else ("SLOW-DOWN" if (cm.degraded or cm.fallback) else "normal")
-        return " | ".join(parts) + f" | costmaps {rate:4.1f}/s e2e p50 {p50:5.1f} ms | {slow}"
+        gated = self.gated_share()
+        gated_txt = "gated -" if gated is None else f"gated {100 * gated:5.1f} %"
+        return (
+            " | ".join(parts) + f" | costmaps {rate:4.1f}/s {gated_txt} e2e p50 {p50:5.1f} ms | {slow}"
+        )

@@ -169,7 +169,9 @@ class FusionNode:
             settings.reuse_max_age_s, settings.reuse_max_translation_m, settings.reuse_max_rotation_deg
         )
         self.policy = SlowdownPolicy(settings.gate_window_s, settings.max_ungated_share)
-        self._last_map_mono = time.monotonic()  # startup grace: one timeout before falling back
+        # start-up grace: until the first map, the timeout runs from the first frame, not from our start
+        self._last_map_mono: float | None = None
+        self._first_frame_mono: float | None = None
         self._last_frame_mono: float | None = None
         self.fallback = False
         self._slow_state: tuple[bool, str] | None = None
@@ -219,6 +221,8 @@ class FusionNode:
                 continue
             now = time.monotonic()
             self._last_frame_mono = now
+            if self._first_frame_mono is None:
+                self._first_frame_mono = now
             # arrival on the monotonic clock, from the sample's wall-clock arrival (it may have waited)
             arrived = now - max(0.0, (time.time_ns() - sample.received_ns) / 1e9)
             self.pairing.add_frame(
@@ -253,7 +257,8 @@ class FusionNode:
         timeout = self.settings.reliability_timeout_s
         # stale only while frames flow: with no frames at all there is nothing to fall back for
         frames_flowing = self._last_frame_mono is not None and now - self._last_frame_mono <= timeout
-        stale = self.needs_maps and now - self._last_map_mono > timeout and frames_flowing
+        since = self._last_map_mono if self._last_map_mono is not None else self._first_frame_mono
+        stale = self.needs_maps and since is not None and now - since > timeout and frames_flowing
         if stale and not self.fallback:
             self._enter_fallback(now)
         elif self.fallback and not stale:
@@ -276,7 +281,7 @@ class FusionNode:
         self.base.state = "fallback"
         self.base.mode = f"fallback:{FALLBACK_METHOD}"
         self.base.detail = (
-            f"no reliability map for {now - self._last_map_mono:.1f} s (timeout "
+            f"no reliability map for {now - (self._last_map_mono or self._first_frame_mono or now):.1f} s (timeout "
             f"{self.settings.reliability_timeout_s:.1f} s): validity gating + slow-down"
         )
         self.base.log.warning("reliability maps stale: %s", self.base.detail)
@@ -410,3 +415,8 @@ class FusionNode:
         while not stop.is_set():
             self.step(0.05)
         self.base.stopping()
+
+
+def build(settings: FusionServiceSettings, transport: Transport) -> FusionNode:
+    """The service runtime's entry (``glareguard.launch.registry``)."""
+    return FusionNode(settings, transport)

@@ -1,8 +1,9 @@
 """The reliability service: RGB-D frames in, quantised DRM-Net reliability maps out.
 
-The frame subscription holds one sample (newest wins): when inference falls behind the source, the
-service always serves the newest frame and counts the ones it skipped (by sequence gaps), so it never
-works through a queue of stale frames.
+The frame subscription holds ``frame_buffer`` samples, one by default (newest wins): when inference
+falls behind the source, the service always serves the newest frame and counts the ones it skipped (by
+sequence gaps), so it never works through a queue of stale frames. A replay in lossless flow sets it to
+its flow window, so every frame is served in order.
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ class ReliabilityNode:
             warm_up(estimator)
             self.base.log.info("reliability model ready in %.1f s", time.perf_counter() - t0)
         self.base.mode = estimator.model_id
-        self._frames = transport.subscribe(keys.rgbd(rid), capacity=1)
+        self._frames = transport.subscribe(keys.rgbd(rid), capacity=settings.frame_buffer)
         self._pub = transport.publisher(keys.reliability(rid))
         self._prev_depth: F32 | None = None
         self._last_seq: int | None = None
@@ -120,3 +121,11 @@ class ReliabilityNode:
         while not stop.is_set():
             self.step(0.1)
         self.base.stopping()
+
+
+def build(settings: ReliabilityServiceSettings, transport: Transport) -> ReliabilityNode:
+    """The service runtime's entry: load the model (``ModelError`` names the file) and the node."""
+    from services.reliability.estimator import ReliabilityEstimator
+
+    est = ReliabilityEstimator(settings.model_path, settings.threads, settings.providers)
+    return ReliabilityNode(settings, transport, est)

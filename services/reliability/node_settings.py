@@ -24,6 +24,13 @@ class ReliabilityServiceSettings(BaseModel):
     )
     bits: Literal[8, 16] = Field(default=8, description="quantisation of published maps")
     use_temporal: bool = Field(default=True, description="feed |D_t - D_t-1| from the previous served frame")
+    frame_buffer: int = Field(
+        default=1,
+        ge=1,
+        le=64,
+        description="frames held while one is inferred: 1 = always serve the newest (live); a replay in "
+        "lossless flow sets its flow window, so no frame is overwritten",
+    )
     warmup: bool = Field(default=True, description="run the model on a blank frame before the first one")
     heartbeat_period_s: float = Field(default=0.5, gt=0)
     max_message_bytes: int = Field(default=DEFAULT_MAX_BYTES, gt=0)

@@ -2,6 +2,11 @@
 
 Each frame gets the next sequence number and its capture stamp (host wall clock, ns), which every later
 stage carries so the monitor can measure capture -> costmap latency end to end.
+
+``flow: lossless`` (what ``glareguard up --source`` uses for replays): the source watches the costmap
+key and keeps at most ``flow_window`` frames ahead of the newest costmap, so the pace is the slowest
+stage's and no newest-wins buffer ever overwrites an unprocessed frame. At the end of the input it
+waits for the last costmap, then stops with a summary.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ import time
 from glareguard.bus.service import ServiceBase
 from glareguard.bus.transport import Transport
 from schemas import codec, keys
-from schemas.messages import RgbdFrame
+from schemas.messages import Costmap, RgbdFrame
 from services.source.frames import FrameProvider, SourceFrame
 from services.source.settings import SourceSettings
 
@@ -25,8 +30,14 @@ class SourceNode:
             transport, settings.robot_id, "source", settings.heartbeat_period_s, settings.max_message_bytes
         )
         self._pub = transport.publisher(keys.rgbd(settings.robot_id))
+        self._acks = (
+            transport.subscribe(keys.costmap(settings.robot_id), capacity=64)
+            if settings.flow == "lossless"
+            else None
+        )
+        self.acked = -1  # newest seq with a costmap (lossless flow)
         self.seq = 0
-        for name in ("frames_out", "late_frames"):
+        for name in ("frames_out", "late_frames", "frames_unacknowledged", "costmaps_seen"):
             self.base.counters[name] = 0
         self.base.mode = settings.kind
         self.base.state = "ok"
@@ -47,6 +58,35 @@ class SourceNode:
         self.base.counters["frames_out"] += 1
         self.seq += 1
 
+    def _take_acks(self, timeout_s: float) -> None:
+        assert self._acks is not None
+        first = self._acks.recv(timeout_s)
+        for sample in ([first] if first else []) + self._acks.drain():
+            cm = self.base.decode(sample, Costmap)
+            if cm is not None:
+                self.base.count("costmaps_seen")
+                self.acked = max(self.acked, cm.header.seq)
+
+    def wait_for_room(self, stop: threading.Event, upto_seq: int) -> bool:
+        """Lossless flow: wait until the costmap of ``upto_seq`` arrived (or the flow timeout passed,
+        counted); False when stopped meanwhile."""
+        if self._acks is None or upto_seq < 0:
+            return not stop.is_set()
+        deadline = time.monotonic() + self.settings.flow_timeout_s
+        while self.acked < upto_seq:
+            if stop.is_set():
+                return False
+            if time.monotonic() > deadline:
+                self.base.count("frames_unacknowledged", upto_seq - self.acked)
+                self.base.log.warning(
+                    "no costmap for frame %d after %.1f s: going on", upto_seq, self.settings.flow_timeout_s
+                )
+                self.acked = upto_seq
+                break
+            self._take_acks(0.05)
+            self.base.heartbeat()
+        return True
+
     def run(self, stop: threading.Event) -> int:
         """Publish until ``stop``, the end of the input or ``max_frames``; the number published."""
         period = 1.0 / self.settings.rate_hz
@@ -56,11 +96,23 @@ class SourceNode:
         while not stop.is_set():
             if self.settings.max_frames is not None and n >= self.settings.max_frames:
                 break
+            if not self.wait_for_room(stop, self.seq - self.settings.flow_window):
+                break
             frame = self.provider.next()
             if frame is None:
-                self.base.detail = "end of input"
+                self.wait_for_room(stop, self.seq - 1)
+                c = self.base.counters
+                self.base.detail = (
+                    f"end of input: {c['frames_out']} frames published, {c['costmaps_seen']} costmaps "
+                    f"seen, {c['frames_unacknowledged']} without one"
+                    if self._acks is not None
+                    else f"end of input: {c['frames_out']} frames published"
+                )
+                self.base.log.info("%s", self.base.detail)
                 break
-            if frame.media_time_s is not None:
+            if self._acks is not None:
+                due = time.monotonic()  # lossless: the consumers set the pace
+            elif frame.media_time_s is not None:
                 if not self.settings.recording.realtime:
                     due = time.monotonic()
                 else:
@@ -72,7 +124,7 @@ class SourceNode:
             if wait > 0:
                 if stop.wait(wait):  # pacing; wakes at once on stop
                     break
-            elif wait < -period:
+            elif wait < -period and self._acks is None:
                 self.base.count("late_frames")
                 start += -wait - period  # do not burst to catch up: stay on a fresh schedule
             self.publish(frame)
@@ -80,3 +132,18 @@ class SourceNode:
             self.base.heartbeat()
         self.base.stopping()
         return n
+
+    def close(self) -> None:
+        self.provider.close()
+
+
+def build(settings: SourceSettings, transport: Transport) -> SourceNode:
+    """The service runtime's entry: open the frame provider (its errors name the input) and the node."""
+    from services.source.frames import make_provider
+
+    provider = make_provider(settings)
+    try:
+        return SourceNode(settings, transport, provider)
+    except BaseException:
+        provider.close()
+        raise

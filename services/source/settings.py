@@ -62,6 +62,19 @@ class SourceSettings(_Section):
         default=30.0, gt=0, description="publishing rate for sim (recordings: see realtime)"
     )
     max_frames: int | None = Field(default=None, ge=1, description="stop after this many frames")
+    flow: Literal["free", "lossless"] = Field(
+        default="free",
+        description="free: publish on schedule whatever the consumers do (a camera); lossless (replays): "
+        "keep at most flow_window frames ahead of the newest costmap, so no stage overwrites a frame",
+    )
+    flow_window: int = Field(
+        default=2, ge=1, description="lossless: frames in flight (the reliability stage holds one and works one)"
+    )
+    flow_timeout_s: float = Field(
+        default=10.0,
+        gt=0,
+        description="lossless: go on without a costmap for a frame after this long (counted, logged)",
+    )
     include_rgb: bool = True
     sim: SimSourceSettings = Field(default_factory=SimSourceSettings)
     recording: RecordingSourceSettings = Field(default_factory=RecordingSourceSettings)

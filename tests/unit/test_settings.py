@@ -51,3 +51,24 @@ def test_non_mapping_file(tmp_path: Path) -> None:
     f.write_text("- 1\n- 2\n")
     with pytest.raises(ConfigError, match="mapping"):
         load_settings(Outer, f)
+
+
+def test_error_is_one_line_naming_key_value_and_origin(tmp_path: Path) -> None:
+    f = tmp_path / "s.yaml"
+    f.write_text("inner:\n  tau_r: not-a-number\n")
+    with pytest.raises(ConfigError) as info:
+        load_settings(Outer, f, label="fusion")
+    msg = str(info.value)
+    assert "\n" not in msg and msg.startswith("invalid fusion settings: inner.tau_r='not-a-number'")
+    assert f"(from {f})" in msg
+
+
+def test_error_names_the_override_or_the_flag_behind_it() -> None:
+    class Strict(BaseModel):
+        model_config = {"extra": "forbid"}
+        rate: float = 1.0
+
+    with pytest.raises(ConfigError, match=r"nosuchkey=1 \(from --set nosuchkey=1\): Extra inputs"):
+        load_settings(Strict, None, ["nosuchkey=1"])
+    with pytest.raises(ConfigError, match=r"rate='fast' \(from --rate\)"):
+        load_settings(Strict, None, ["rate=fast"], origins={"rate": "--rate"})

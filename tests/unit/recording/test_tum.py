@@ -19,7 +19,8 @@ from glareguard.recording import (
 from glareguard.recording.tum import matrix_to_tum, tum_to_matrix
 
 K = Intrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=4.0, cy=3.0, depth_scale=1000.0)
-REAL = Path("/work/shared/data/real/cleargrasp-d435")
+# the shared data folder beside the repository (../shared seen from its root)
+REAL = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "real" / "cleargrasp-d435"
 
 
 def _pose(yaw: float, x: float) -> np.ndarray:

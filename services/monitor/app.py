@@ -20,7 +20,7 @@ from prometheus_client import generate_latest
 from services.monitor.dashboard import DASHBOARD_HTML
 from services.monitor.metrics import CONTENT_TYPE as METRICS_CONTENT_TYPE
 from services.monitor.metrics import fleet_registry
-from services.monitor.render import costmap_png, reliability_png
+from services.monitor.render import MapInfo, costmap_png, reliability_png
 from services.monitor.state import END_TO_END, FleetState, MonitorState
 
 PNG: dict[str, Any] = {"content": {"image/png": {}}}
@@ -53,6 +53,7 @@ def _event(state: MonitorState) -> dict[str, Any]:
         "gated": health["gated"],
         "gated_share": health["gated_share"],
         "costmaps_in_window": health["costmaps_in_window"],
+        "ungated_in_window": health["ungated_in_window"],
         "gate_window_s": health["gate_window_s"],
         "costmap_age_s": health["costmap_age_s"],
         "costmap_seq": None if meta is None else meta["seq"],
@@ -145,16 +146,30 @@ def create_app(fleet: FleetState | MonitorState, stopping: Callable[[], bool] | 
             return JSONResponse({"detail": "no costmap received yet"}, status_code=404)
         return JSONResponse({"robot_id": state.robot_id, **meta})
 
-    @app.get("/costmap.png", summary="The latest costmap as a PNG (+y up)", responses={200: PNG, 404: {}})
+    @app.get(
+        "/costmap.png",
+        summary="The latest costmap as a PNG (+y up) with the robot, legend, scale bar, frame and an "
+        "UNGATED marking when fused without the reliability gate",
+        responses={200: PNG, 404: {}},
+    )
     def costmap_image(
-        scale: int = Query(2, ge=1, le=8), robot: str | None = Query(None, description=ROBOT_HELP)
+        scale: int = Query(2, ge=1, le=8),
+        bare: bool = Query(False, description="the map alone: no header, robot, legend or scale bar"),
+        robot: str | None = Query(None, description=ROBOT_HELP),
     ) -> Response:
         cm = pick(robot).costmap()
         if cm is None:
             return JSONResponse({"detail": "no costmap received yet"}, status_code=404)
-        return Response(
-            costmap_png(cm.costs, scale), media_type="image/png", headers={"Cache-Control": "no-store"}
+        info = MapInfo(
+            resolution_m=cm.resolution_m,
+            origin_xy_m=cm.origin_xy_m,
+            frame_id=cm.frame_id,
+            robot_pose=cm.robot_pose,
+            gated=cm.gated,
+            method=cm.method,
         )
+        png = costmap_png(cm.costs, scale, None if bare else info)
+        return Response(png, media_type="image/png", headers={"Cache-Control": "no-store"})
 
     @app.get(
         "/reliability.png",

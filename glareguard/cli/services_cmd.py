@@ -290,9 +290,42 @@ def bench_pipeline_cmd(
     )
 
 
+def bench_overload_cmd(
+    out: Annotated[Path, typer.Option(help="JSON report")] = Path("bench-overload.json"),
+    options: Annotated[
+        str, typer.Option(help="fusion overload options to compare: fuse, drop, reuse, reuse+2threads")
+    ] = "fuse,drop,reuse",
+    busy: Annotated[int, typer.Option(min=0, help="busy-loop processes (one core each) for the load")] = 1,
+    rate: Annotated[float, typer.Option(min=1.0, help="source rate (Hz)")] = 30.0,
+    duration: Annotated[float, typer.Option(min=5.0, help="measured seconds per option")] = 30.0,
+    warmup: Annotated[float, typer.Option(min=0.0, help="seconds discarded per option")] = 5.0,
+    scene: Annotated[str, typer.Option(help="simulated scene: corridor | glass | window")] = "corridor",
+    glare: Annotated[str, typer.Option(help="glare level: L0 | L1 | L2")] = "L2",
+    prerender: Annotated[int, typer.Option(min=2, help="simulated frames of the trajectory")] = 60,
+    score_every: Annotated[int, typer.Option(min=1, help="score every N-th costmap against the truth")] = 10,
+) -> None:
+    """Fusion's overload options under the same CPU load: gated share, costmap rate, FOR, latency."""
+    from glareguard.bench.overload import run_overload_bench
+
+    run_overload_bench(
+        out,
+        [o.strip() for o in options.split(",") if o.strip()],
+        busy,
+        rate,
+        duration,
+        warmup,
+        scene,
+        glare,
+        prerender,
+        score_every,
+        console,
+    )
+
+
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     app.command("up")(up_cmd)
     app.command("service")(service_cmd)
     schemas_app.command("generate")(schemas_generate_cmd)
     app.add_typer(schemas_app, name="schemas")
     bench_app.command("pipeline")(bench_pipeline_cmd)
+    bench_app.command("overload")(bench_overload_cmd)

@@ -60,6 +60,10 @@ def resize_bilinear(image: npt.NDArray[np.generic], height: int, width: int) -> 
         return img
     r0, r1, wr = _linear_taps(img.shape[0], height)
     c0, c1, wc = _linear_taps(img.shape[1], width)
+    if img.ndim == 2:
+        out_2d = np.empty((height, width), dtype=np.float32)
+        _bilinear_f32(np.ascontiguousarray(img), r0, r1, wr, c0, c1, wc, out_2d)
+        return out_2d
     if img.ndim == 3:
         wr_ = wr[:, None, None]
         wc_ = wc[None, :, None]
@@ -103,3 +107,28 @@ def _bilinear_u8(
                 left = tl + (bl - tl) * w_r
                 right = tr + (br - tr) * w_r
                 out[i, j, k] = left + (right - left) * w_c
+
+
+@numba.njit(cache=True, nogil=True)
+def _bilinear_f32(
+    image: npt.NDArray[np.float32],
+    r0: npt.NDArray[np.intp],
+    r1: npt.NDArray[np.intp],
+    wr: npt.NDArray[np.float32],
+    c0: npt.NDArray[np.intp],
+    c1: npt.NDArray[np.intp],
+    wc: npt.NDArray[np.float32],
+    out: npt.NDArray[np.float32],
+) -> None:  # pragma: no cover - compiled
+    # Upsampling the network output to 848x480 is every frame's other hot spot (~5 ms with numpy's
+    # fancy indexing). The numpy path blends rows first (rows = top + (bot - top) * wr), then columns
+    # of that result: the same float32 operations in the same order, so the values are identical.
+    for i in range(out.shape[0]):
+        top = image[r0[i]]
+        bot = image[r1[i]]
+        w_r = wr[i]
+        for j in range(out.shape[1]):
+            w_c = wc[j]
+            left = top[c0[j]] + (bot[c0[j]] - top[c0[j]]) * w_r
+            right = top[c1[j]] + (bot[c1[j]] - top[c1[j]]) * w_r
+            out[i, j] = left + (right - left) * w_c

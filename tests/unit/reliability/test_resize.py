@@ -51,3 +51,19 @@ def test_bad_shapes(shape: tuple[int, ...]) -> None:
 def test_bad_target_size() -> None:
     with pytest.raises(InputError):
         resize_nearest(np.zeros((2, 2), np.float32), 0, 2)
+
+
+@pytest.mark.parametrize(
+    ("shape", "size"), [((240, 320), (480, 848)), ((7, 5), (13, 4)), ((480, 848), (240, 320))]
+)
+def test_the_2d_kernel_gives_the_numpy_blend_bit_for_bit(
+    shape: tuple[int, int], size: tuple[int, int]
+) -> None:
+    from services.reliability.resize import _linear_taps
+
+    img = np.random.default_rng(1).random(shape).astype(np.float32)
+    r0, r1, wr = _linear_taps(shape[0], size[0])
+    c0, c1, wc = _linear_taps(shape[1], size[1])
+    rows = img[r0] + (img[r1] - img[r0]) * wr[:, None]
+    expected = (rows[:, c0] + (rows[:, c1] - rows[:, c0]) * wc[None, :]).astype(np.float32)
+    assert np.array_equal(resize_bilinear(img, *size), expected)

@@ -5,7 +5,10 @@ subscribes ``glareguard/<robot>/{costmap,slowdown,reliability}`` (and, when reco
 under ``glareguard/<robot>/**``) and hands each message to the sinks it was given:
 
 - ``RosBridge``: Costmap -> nav_msgs/OccupancyGrid (the message's own OccupancyGrid layer, already in
-  Nav2's conversion), SlowdownTrigger -> nav2_msgs/SpeedLimit;
+  Nav2's conversion), SlowdownTrigger -> nav2_msgs/SpeedLimit, with a watchdog: when no
+  SlowdownTrigger or no costmap has arrived for ``stale_after_s`` (fusion died, or its triggers
+  stopped), the relay publishes the slow-down SpeedLimit as for an active trigger and logs why, until
+  both streams are fresh again;
 - ``FoxgloveView``: Costmap -> foxglove.Grid of the Nav2 costs, ReliabilityMap -> 32FC1 image, status
   JSON with the slow-down state and per-stage latency (the header's ``timings_ms`` plus the age of the
   message on arrival, ``end_to_end``);
@@ -16,9 +19,10 @@ under ``glareguard/<robot>/**``) and hands each message to the sinks it was give
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +41,9 @@ from schemas import codec, keys
 from schemas.messages import Costmap, ReliabilityMap, SlowdownTrigger
 
 BUS_ENCODING = "msgpack"
+log = logging.getLogger(__name__)
+WATCHED = (("slowdown", "SlowdownTrigger"), ("costmap", "costmap"))
+"""The streams the SpeedLimit watchdog needs fresh: subscription name and what the log calls it."""
 
 
 class FoxgloveSettings(BaseModel):
@@ -58,10 +65,21 @@ class RelaySettings(BaseModel):
     foxglove: FoxgloveSettings = Field(default_factory=FoxgloveSettings)
     record: Path | None = Field(default=None, description="MCAP file to record everything to")
     heartbeat_period_s: float = Field(default=1.0, gt=0)
+    stale_after_s: float = Field(
+        default=1.5,
+        gt=0,
+        description="no SlowdownTrigger or no costmap for this long: publish the slow-down SpeedLimit "
+        "(fusion sends a trigger at least once a second)",
+    )
 
 
 class BusRelay:
-    """Pump messages of one robot from ``transport`` into the given sinks (any may be None)."""
+    """Pump messages of one robot from ``transport`` into the given sinks (any may be None).
+
+    The SpeedLimit is fusion's trigger OR the watchdog: with live sinks, when no SlowdownTrigger or no
+    costmap has arrived for ``stale_after_s`` (measured on ``clock``; the start counts as an arrival),
+    the slow-down is published and ``watchdog_stale`` says why; it clears once both are fresh again.
+    """
 
     def __init__(
         self,
@@ -71,16 +89,26 @@ class BusRelay:
         view: FoxgloveView | None = None,
         record: FoxgloveView | None = None,
         clock_ns: Any = time.time_ns,
+        stale_after_s: float = 1.5,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.robot_id = robot_id
         self._ros = ros
         self._view = view
         self._record = record
         self._clock_ns = clock_ns
+        self._clock = clock
+        self.stale_after_s = stale_after_s
         self._subs: dict[str, Subscription] = {}
         self.relayed: dict[str, int] = {"costmap": 0, "slowdown": 0, "reliability": 0, "recorded": 0}
         self.rejected: list[str] = []
         self._status: dict[str, Any] = {"degraded": False, "ratio": 0.0}
+        start = clock()
+        self._last_seen = {name: start for name, _ in WATCHED}
+        self._trigger_active = False  # fusion's latest trigger
+        self._limit_published: bool | None = None  # the slow-down state last sent as SpeedLimit
+        self.watchdog_stale: list[str] = []  # why the watchdog holds the slow-down ([] = it does not)
+        self.watchdog_trips = 0
         if ros is not None or view is not None:
             self._subs["costmap"] = transport.subscribe(keys.costmap(robot_id), capacity=4)
             self._subs["slowdown"] = transport.subscribe(keys.slowdown(robot_id), capacity=16)
@@ -91,7 +119,8 @@ class BusRelay:
             self._subs["all"] = transport.subscribe(f"{keys.PREFIX}/{robot_id}/**", capacity=256)
 
     def pump(self) -> int:
-        """Handle every sample waiting now; returns how many were handled."""
+        """Handle every sample waiting now, then run the SpeedLimit watchdog; returns how many were
+        handled."""
         n = 0
         for name, sub in self._subs.items():
             for sample in sub.drain():
@@ -100,7 +129,42 @@ class BusRelay:
                     self._handle(name, sample.key, sample.payload, sample.received_ns)
                 except SchemaError as exc:
                     self.rejected.append(f"{sample.key}: {exc}")
+        if "slowdown" in self._subs:
+            self._update_speed_limit()
         return n
+
+    @property
+    def slow_down(self) -> bool:
+        """The slow-down state the relay stands for: fusion's trigger or the watchdog."""
+        return self._trigger_active or bool(self.watchdog_stale)
+
+    def _update_speed_limit(self, stamp_ns: int | None = None, republish: bool = False) -> None:
+        """Judge the watchdog now, log its transitions, and publish the SpeedLimit when the state
+        changes (or ``republish``: every trigger is passed on, as before)."""
+        now = self._clock()
+        stale = [
+            f"no {what} for {now - self._last_seen[name]:.1f} s"
+            for name, what in WATCHED
+            if now - self._last_seen[name] > self.stale_after_s
+        ]
+        if stale and not self.watchdog_stale:
+            self.watchdog_trips += 1
+            log.warning(
+                "watchdog: slowing down: %s (stale_after_s %.1f s); fusion may be dead or stalled",
+                ", ".join(stale),
+                self.stale_after_s,
+            )
+        elif self.watchdog_stale and not stale:
+            log.warning(
+                "watchdog: SlowdownTrigger and costmap fresh again; following fusion's trigger (%s)",
+                "active" if self._trigger_active else "clear",
+            )
+        self.watchdog_stale = stale
+        active = self.slow_down
+        self._status["degraded"] = active
+        if self._ros is not None and (republish or active != self._limit_published):
+            self._ros.publish_slow_down(active, self._clock_ns() if stamp_ns is None else stamp_ns)
+            self._limit_published = active
 
     def run(self, stop: threading.Event, idle_s: float = 0.01, tick: Any = None) -> None:
         """Pump until ``stop`` is set; waits ``idle_s`` only when nothing was waiting; ``tick()`` each turn."""
@@ -119,6 +183,7 @@ class BusRelay:
             return
         if name == "costmap":
             cm = codec.decode(payload, Costmap)
+            self._last_seen["costmap"] = self._clock()
             stamp = cm.header.stamp_ns
             if self._ros is not None:
                 rows, cols = cm.shape
@@ -151,9 +216,10 @@ class BusRelay:
             self.relayed["costmap"] += 1
         elif name == "slowdown":
             sd = codec.decode(payload, SlowdownTrigger)
-            self._status = {"degraded": sd.active, "ratio": sd.ratio}
-            if self._ros is not None:
-                self._ros.publish_slow_down(sd.active, sd.header.stamp_ns)
+            self._last_seen["slowdown"] = self._clock()
+            self._trigger_active = sd.active
+            self._status["ratio"] = sd.ratio
+            self._update_speed_limit(sd.header.stamp_ns, republish=True)
             self.relayed["slowdown"] += 1
         elif name == "reliability":
             rm = codec.decode(payload, ReliabilityMap)
@@ -181,7 +247,9 @@ def run_relay(settings: RelaySettings, stop: threading.Event, on_ready: Any = No
             view = stack.enter_context(FoxgloveView(host=settings.foxglove.host, port=settings.foxglove.port))
         if settings.record is not None:
             rec = stack.enter_context(FoxgloveView(serve=False, mcap_path=settings.record))
-        relay = BusRelay(bus, settings.robot_id, ros=ros, view=view, record=rec)
+        relay = BusRelay(
+            bus, settings.robot_id, ros=ros, view=view, record=rec, stale_after_s=settings.stale_after_s
+        )
         stack.callback(relay.close)
         # A service like the others: liveliness token and heartbeats as "ros", so `glareguard up` and
         # the monitor see it.
@@ -195,6 +263,10 @@ def run_relay(settings: RelaySettings, stop: threading.Event, on_ready: Any = No
         def tick() -> None:
             svc.counters.update(relay.relayed)
             svc.counters["bad_messages"] = len(relay.rejected)
+            svc.counters["watchdog_trips"] = relay.watchdog_trips
+            # the watchdog holding the slow-down is a degraded relay, and the heartbeat says why
+            svc.state = "degraded" if relay.watchdog_stale else "ok"
+            svc.detail = "; ".join(relay.watchdog_stale)
             svc.heartbeat()
 
         if on_ready is not None:

@@ -367,19 +367,28 @@ def test_reliability_killed_fusion_falls_back_and_recovers(deployment: MultiHost
         lambda: healthy(h) and health(h).get("fallback") is False, 60.0, "recovery after restart", h
     )
     assert set(h.exited()) == set(), h.exited()
-    # Fusion made a costmap for every frame throughout: the frames before the fallback timeout (each
-    # fused without reliability at its deadline), in fallback, and around the restart. The robot-side
-    # subscriber has no link in between, so any gap there would be a frame fusion did not publish.
+    # Every frame is accounted for: fusion published a costmap for it (with its map, a reused one, or
+    # ungated in fallback) or counted it as not fused (no map within the reuse bounds before the
+    # fallback timeout). The robot-side subscriber has no link in between, so a gap there that fusion
+    # did not count would be a costmap lost on the way.
     end = last_seq(robot_side(h))
     poll(lambda: last_seq(robot_side(h)) >= end + 3, 10.0, "costmaps on the robot after recovery", h)
     robot_gaps = gap_delta(robot_before, robot_side(h))
-    assert robot_gaps["missing"] == 0 and robot_gaps["resets"] == 0, robot_gaps
     fusion_after = health(h)["services"]["fusion"]["counters"]
-    without = {
-        k: fusion_after[k] - fusion_before.get(k, 0)
-        for k in ("frames_without_reliability", "frames_reliability_late", "fallback_frames")
-    }
-    assert without["fallback_frames"] > 0 and without["frames_without_reliability"] >= sum(
+    keys_ = (
+        "frames_without_reliability",
+        "frames_reliability_late",
+        "fallback_frames",
+        "frames_not_fused",
+        "frames_reused_map",
+        "frames_ungated",
+        "frames_overwritten",
+    )
+    without = {k: fusion_after.get(k, 0) - fusion_before.get(k, 0) for k in keys_}
+    assert robot_gaps["resets"] == 0, robot_gaps
+    assert robot_gaps["missing"] == without["frames_not_fused"], (robot_gaps, without)
+    assert without["fallback_frames"] > 0 and without["frames_ungated"] >= without["fallback_frames"]
+    assert without["frames_without_reliability"] >= sum(
         without[k] for k in ("frames_reliability_late", "fallback_frames")
     )
     REPORT["reliability_kill"] = {

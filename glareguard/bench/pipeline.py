@@ -5,13 +5,13 @@ Definitions (printed into the report):
 
 - end-to-end latency: source capture stamp (host wall clock when the frame is published) -> the costmap
   of that frame received by a subscriber in this (separate) process over Zenoh.
-- dropped frames: frames the source published during the measured window for which no costmap arrived.
-- costmaps without reliability: costmaps of frames fusion fused without their reliability map (the
-  reliability service skipped the frame when behind, or its map came after the deadline; fusion's
-  ``frames_without_reliability``), method ``validity_gating``.
+- dropped frames: frames the source published during the measured window for which no costmap arrived
+  (fusion's overload policy does not fuse a frame that has no reliability map within its bounds).
+- ungated costmaps: costmaps fused without the reliability gate (``gated: false``: in fallback, or with
+  the ``fuse`` overload option); the gated share is the rest over all costmaps received.
 - CPU share: CPU seconds (user + system, all threads) each process used over the window divided by the
   window's wall time; 1.0 = one core fully busy. The host has ``cpu_count`` cores.
-- sustained: at a rate the pipeline drops or fuses without reliability at most 1 % of frames, none are
+- sustained: at a rate the pipeline drops or fuses ungated at most 1 % of frames, none are
   fused in fallback, and the source keeps >= 97 % of its schedule.
 """
 
@@ -32,10 +32,10 @@ from rich.table import Table
 DEFINITIONS = {
     "end_to_end_ms": "source capture stamp -> costmap received by a subscriber in another process over Zenoh",
     "dropped": "frames published in the window without a costmap received for them",
-    "costmaps_without_reliability": "costmaps fused without their frame's reliability map (method "
-    "validity_gating: skipped by the reliability service or its map late)",
+    "costmaps_ungated": "costmaps fused without the reliability gate (gated: false)",
+    "gated_share": "gated costmaps / costmaps received",
     "cpu_share": "process CPU seconds (user+system, all threads) / window wall seconds; 1.0 = one core",
-    "sustained": "dropped + costmaps without reliability <= 1 %, no fallback costmaps, source achieved "
+    "sustained": "dropped + ungated costmaps <= 1 %, no fallback costmaps, source achieved "
     ">= 97 % of the target rate",
 }
 
@@ -85,8 +85,6 @@ def measure(
 
     from schemas import codec
     from schemas.messages import Costmap
-    from services.fusion.node import FALLBACK_METHOD
-
     names = [n for n in sup.opts.services if n in sup.children]
     rx: list[tuple[int, float, bool, dict[str, float], bool]] = []
 
@@ -99,7 +97,7 @@ def measure(
                     (s.received_ns - cm.header.stamp_ns) / 1e6,
                     cm.fallback,
                     cm.header.timings_ms,
-                    cm.method == FALLBACK_METHOD,
+                    not cm.gated,
                 )
             )
 
@@ -161,6 +159,7 @@ def measure(
             stages.setdefault(k, []).append(v)
     published_rate = (expected / (wall + 1e-9)) if expected else 0.0
     without_reliability = len({r[0] for r in in_window if r[4]})
+    n_got = len({r[0] for r in in_window})
     result = {
         "rate_hz": rate_hz,
         "window_s": round(wall, 3),
@@ -170,7 +169,8 @@ def measure(
         "dropped": dropped,
         "drop_rate": round(dropped / expected, 5) if expected and dropped is not None else None,
         "fallback_costmaps": sum(1 for r in in_window if r[2]),
-        "costmaps_without_reliability": without_reliability,
+        "costmaps_ungated": without_reliability,
+        "gated_share": round(1.0 - without_reliability / n_got, 5) if n_got else None,
         "reliability_skipped": skipped1 - skipped0,
         "source_late_frames": late1 - late0,
         "source_achieved_hz": round(published_rate, 2),
@@ -195,14 +195,13 @@ def _wait_ready(sup: Any, sub: Any, timeout_s: float) -> None:
     from glareguard.errors import ServiceError
     from schemas import codec
     from schemas.messages import Costmap
-    from services.fusion.node import FALLBACK_METHOD
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for name, code in sup.poll():
             raise ServiceError(f"service {name} exited with code {code}: {sup.last_log_line(name)}")
         s = sub.recv(timeout_s=0.2)
-        if s is not None and codec.decode(s.payload, Costmap).method != FALLBACK_METHOD:
+        if s is not None and codec.decode(s.payload, Costmap).gated:
             return
     raise ServiceError(f"the pipeline did not produce a drm_rgf costmap within {timeout_s:.0f} s")
 
@@ -285,7 +284,7 @@ def _fmt(v: Any) -> str:
 def _print(report: dict[str, Any], console: Console) -> None:
     table = Table(title="pipeline: frames sent/got, costmaps/s, dropped, end-to-end ms, sustained")
     # short headers: the table must fit 80 columns when the output is not a terminal
-    for col in ("Hz", "s", "sent", "got", "got/s", "drop", "p50", "p99", "ok"):
+    for col in ("Hz", "s", "sent", "got", "got/s", "drop", "gated%", "p50", "p99", "ok"):
         table.add_column(col, justify="right")
     for step in [report["main"], *report["ramp"]]:
         e = step["end_to_end_ms"]
@@ -296,6 +295,7 @@ def _print(report: dict[str, Any], console: Console) -> None:
             _fmt(step["costmaps_received"]),
             _fmt(step["costmap_rate_hz"]),
             _fmt(step["dropped"]),
+            "–" if step.get("gated_share") is None else f"{100 * step['gated_share']:.1f}",
             _fmt(e["p50"]),
             _fmt(e["p99"]),
             "yes" if step["sustained"] else "no",

@@ -7,9 +7,11 @@ bus:
   connect: ["tcp/127.0.0.1:7447"]
 method: drm_rgf
 backend: numba
-join_wait_s: 0.15            # the longest a frame waits for its reliability map ...
+join_wait_s: 0.3             # the longest a frame waits for its reliability map ...
 join_wait_periods: 2.0       # ... or this many frame periods if shorter; then it is fused without one
 join_wait_min_s: 0.05        # but never less than this
+join_wait_latency_factor: 1.5  # nor less than 1.5 x the reliability stage's recent latency (grows under load)
+overload: reuse              # a frame without its own map: the newest map within 0.1 s / 5 cm / 3 deg, else not fused
 reliability_timeout_s: 1.0   # then: validity gating + slow-down, until maps return
 fusion:
   # rule: rate (reliability scales the update rate) or paper (Eq. 3-4, the library default). Closed loop

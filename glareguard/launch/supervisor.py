@@ -196,8 +196,9 @@ class Supervisor:
             except (OSError, ValueError):
                 time.sleep(0.1)  # polling interval of a deadline loop
                 continue
-            pid = body.get("monitor_pid", child.proc.pid)
-            return bool(body.get("robot_id") == self.opts.robot_id and pid == child.proc.pid)
+            return bool(
+                body.get("robot_id") == self.opts.robot_id and body.get("monitor_pid") == child.proc.pid
+            )
         return False
 
     def sets(self, name: str) -> list[str]:
@@ -381,6 +382,4 @@ class Supervisor:
         slow = "?" if cm is None else ("SLOW-DOWN" if (cm.degraded or cm.fallback) else "normal")
         gated = self.gated_share()
         gated_txt = "gated -" if gated is None else f"gated {100 * gated:5.1f} %"
-        return (
-            " | ".join(parts) + f" | costmaps {rate:4.1f}/s {gated_txt} e2e p50 {p50:5.1f} ms | {slow}"
-        )
+        return " | ".join(parts) + f" | costmaps {rate:4.1f}/s {gated_txt} e2e p50 {p50:5.1f} ms | {slow}"

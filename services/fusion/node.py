@@ -169,6 +169,8 @@ class FusionNode:
             settings.reuse_max_age_s, settings.reuse_max_translation_m, settings.reuse_max_rotation_deg
         )
         self.policy = SlowdownPolicy(settings.gate_window_s, settings.max_ungated_share)
+        # pose and stamp of recently released frames, so a map that comes after its frame still counts
+        self._released_poses: dict[int, tuple[npt.NDArray[np.float64], int]] = {}
         # start-up grace: until the first map, the timeout runs from the first frame, not from our start
         self._last_map_mono: float | None = None
         self._first_frame_mono: float | None = None
@@ -236,6 +238,9 @@ class FusionNode:
             if rm is None:
                 continue
             self._last_map_mono = time.monotonic()
+            released = self._released_poses.get(rm.header.seq)
+            if released is not None:  # its frame already went: the map can still serve the next ones
+                self.reuse.keep(rm, *released)
             self.pairing.add_map(rm.header.seq, rm)
 
     # ---- the loop --------------------------------------------------------------------------------
@@ -306,6 +311,9 @@ class FusionNode:
         """Decide how a released frame is fused (with its map, a reused one, ungated, or not at all)."""
         if not self.needs_maps:
             return self._fuse(frame, None, arrived, received_ns, gated=True)
+        self._released_poses[frame.header.seq] = (frame.T_world_camera, frame.header.stamp_ns)
+        while len(self._released_poses) > 4 * self.settings.max_pending:
+            del self._released_poses[min(self._released_poses)]
         if rm is not None:
             self.reuse.keep(rm, frame.T_world_camera, frame.header.stamp_ns)
             return self._fuse(frame, rm, arrived, received_ns, gated=True)
@@ -313,6 +321,7 @@ class FusionNode:
         self.base.count(WITHOUT_RELIABILITY.get(reason, "fallback_frames"))
         if reason == "reset":
             self.reuse.reset()
+            self._released_poses.clear()
         if reason == "fallback" or self.settings.overload == "fuse":
             return self._fuse(frame, None, arrived, received_ns, gated=False)
         if self.settings.overload == "reuse":

@@ -21,7 +21,7 @@ class FusionServiceSettings(BaseModel):
     method: str = Field(default="drm_rgf", description="primary method (drm_rgf needs reliability maps)")
     backend: str = Field(default="numba", description="numba (fast) or numpy (reference)")
     join_wait_s: float = Field(
-        default=0.15,
+        default=0.3,
         gt=0,
         description="the longest a frame waits for its reliability map before it is fused without one",
     )
@@ -64,6 +64,12 @@ class FusionServiceSettings(BaseModel):
         description="slow down (reason ungated_frames) when more of the window's costmaps were ungated",
     )
     warmup: bool = Field(default=True, description="compile the fusion kernels before the first frame")
+    join_wait_latency_factor: float = Field(
+        default=1.5,
+        ge=0,
+        description="a frame also waits this many times the longest recent wait of a frame that got "
+        "its map (the reliability stage's latency, which grows under CPU load); 0 turns it off",
+    )
     reliability_timeout_s: float = Field(
         default=1.0, gt=0, description="no reliability map for this long: fall back to validity gating"
     )

@@ -9,8 +9,10 @@ released
 - ``skipped``: without a map, as soon as a map for a *later* frame has arrived (the service serves in
   sequence order, so it moved past this frame);
 - ``late``: without a map, once it has waited ``deadline``: ``wait_periods`` x the source's frame
-  period (the median interval of recent capture stamps), at least ``min_wait_s`` (the reliability
-  service's own latency: bunched stamps, e.g. a recording replayed as fast as possible, must not starve
+  period (the median interval of recent capture stamps) or, when ``latency_factor`` > 0, that factor x
+  the longest of the recent joins' waits (the reliability stage's own latency: under CPU load it
+  grows, and a deadline shorter than it would let no map join), whichever is longer; at least
+  ``min_wait_s`` (bunched stamps, e.g. a recording replayed as fast as possible, must not starve
   it) and at most ``max_wait_s`` (also the deadline until there is an estimate);
 - ``fallback``: without a map, at once, while the caller says not to wait (reliability maps stale);
 - ``overflow``: without a map, when more than ``max_pending`` frames wait (the consumer stalled);
@@ -72,9 +74,14 @@ class FramePairing(Generic[F, M]):
         max_pending: int = 16,
         min_wait_s: float = 0.05,
         period_window: int = 15,
+        latency_factor: float = 0.0,
     ) -> None:
         if min(max_wait_s, wait_periods, min_wait_s) <= 0 or max_pending < 1 or period_window < 1:
             raise ValueError("the waits, max_pending and period_window must be positive")
+        if latency_factor < 0:
+            raise ValueError("latency_factor must not be negative")
+        self.latency_factor = latency_factor
+        self._join_waits: deque[float] = deque(maxlen=period_window)
         self.max_wait_s = max_wait_s
         self.min_wait_s = min(min_wait_s, max_wait_s)
         self.wait_periods = wait_periods
@@ -144,7 +151,10 @@ class FramePairing(Generic[F, M]):
         period = self.period_s
         if period is None:
             return self.max_wait_s
-        return min(self.max_wait_s, max(self.min_wait_s, self.wait_periods * period))
+        wait = self.wait_periods * period
+        if self.latency_factor > 0 and self._join_waits:
+            wait = max(wait, self.latency_factor * max(self._join_waits))
+        return min(self.max_wait_s, max(self.min_wait_s, wait))
 
     @property
     def pending(self) -> int:
@@ -190,6 +200,7 @@ class FramePairing(Generic[F, M]):
             self._released = seq
             if rmap is not None:
                 self._joined.append(seq)
+                self._join_waits.append(max(0.0, now - p.arrived))
             # maps older than the released frame can never join: their frames never came
             for stale in [s for s in self._maps if s < seq]:
                 del self._maps[stale]

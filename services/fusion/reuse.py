@@ -50,7 +50,10 @@ class MapReuse(Generic[M]):
         self._kept: _Kept[M] | None = None
 
     def keep(self, rmap: M, pose: F64, stamp_ns: int) -> None:
-        """A map that joined its own frame (capture ``stamp_ns``, camera ``pose``)."""
+        """The map of the frame captured at ``stamp_ns`` with camera ``pose``; an older one than the map
+        kept (a map that came after a newer one) is ignored."""
+        if self._kept is not None and stamp_ns < self._kept.stamp_ns:
+            return
         self._kept = _Kept(rmap, np.array(pose, dtype=np.float64), stamp_ns)
 
     def find(self, pose: F64, stamp_ns: int) -> M | None:

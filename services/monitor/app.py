@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import time
 from collections.abc import AsyncIterator, Callable
 from typing import Any
@@ -108,6 +109,8 @@ def create_app(fleet: FleetState | MonitorState, stopping: Callable[[], bool] | 
     )
     def health(robot: str | None = Query(None, description=ROBOT_HELP)) -> JSONResponse:
         body = fleet.health() if robot is None else pick(robot).health()
+        # which process answers: `glareguard up` prints its monitor's URL only once its own pid does
+        body["monitor_pid"] = os.getpid()
         return JSONResponse(body, status_code=200 if body["status"] == "ok" else 503)
 
     @app.get(

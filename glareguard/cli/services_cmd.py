@@ -33,7 +33,10 @@ def _parse_service_sets(items: list[str]) -> dict[str, list[str]]:
 
 
 def up_cmd(
-    duration: Annotated[float | None, typer.Option(help="stop after SECONDS (default: until Ctrl-C)")] = None,
+    duration: Annotated[
+        float | None,
+        typer.Option(min=0.0, help="stop SECONDS after every service is up (default: until Ctrl-C)"),
+    ] = None,
     robot_id: Annotated[str, typer.Option(help="robot id in every key expression")] = "robot",
     router: Annotated[
         str, typer.Option(help="Zenoh endpoint this process listens on")
@@ -159,9 +162,11 @@ def up_cmd(
             f"[bold]glareguard up[/]: ready in {time.monotonic() - t0:.1f} s; monitor {sup.monitor_url()}, "
             f"costmaps on glareguard/{robot_id}/costmap, logs in {sup.log_dir}"
         )
-        ended = _watch(sup, stop, duration, t0, replay)
+        t_ready = time.monotonic()
+        ended = _watch(sup, stop, duration, t_ready, replay)
+        run_s = time.monotonic() - t_ready
         console.print("stopping services…")
-    _summary(sup, ended, time.monotonic() - t0)
+    _summary(sup, ended, time.monotonic() - t0, run_s)
 
 
 def _watch(sup: Any, stop: dict[str, bool], duration: float | None, t0: float, replay: bool) -> str:
@@ -193,16 +198,18 @@ def _watch(sup: Any, stop: dict[str, bool], duration: float | None, t0: float, r
     return "stopped" if stop["now"] else "duration reached"
 
 
-def _summary(sup: Any, ended: str, took_s: float) -> None:
+def _summary(sup: Any, ended: str, took_s: float, run_s: float) -> None:
     total, ungated = sup.costmaps_total, sup.costmaps_ungated
     share = f"{100 * (total - ungated) / total:.1f} % gated" if total else "none"
+    rate = f"{total / run_s:.1f}/s over {run_s:.1f} s" if run_s > 0 else "-"
     src = sup.heartbeats.get("source")
     frames = "?" if src is None else src[0].counters.get("frames_out", "?")
     rel, fus = sup.heartbeats.get("reliability"), sup.heartbeats.get("fusion")
     skipped = "?" if rel is None else rel[0].counters.get("frames_skipped", "?")
     without = "?" if fus is None else fus[0].counters.get("frames_without_reliability", "?")
     console.print(
-        f"{ended}; {frames} frames published, {total} costmaps received ({share}, {ungated} ungated); "
+        f"{ended}; {frames} frames published, {total} costmaps received ({share}, {ungated} ungated, "
+        f"{rate}); "
         f"reliability skipped {skipped} frames; fusion fused {without} without their own map",
         soft_wrap=True,
     )

@@ -57,7 +57,10 @@ def test_ros_bridge_cli_relays_costmaps(tmp_path: Path) -> None:
         proc = subprocess.Popen(
             [*CLI, "ros", "bridge", "--duration-s", "60",
              "--set", f"bus.connect=[{bus_ep}]", "--set", "bus.listen=[]",
-             "--set", f"ros.listen=[{ros_ep}]", "--set", "ros.connect=[]", "--set", "robot_id=r7"],
+             "--set", f"ros.listen=[{ros_ep}]", "--set", "ros.connect=[]", "--set", "robot_id=r7",
+             # no SlowdownTrigger is published here: keep the relay's watchdog (tested on its own in
+             # test_relay_watchdog) from turning its heartbeat degraded while this test reads it
+             "--set", "stale_after_s=60"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         session = None

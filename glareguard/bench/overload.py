@@ -99,8 +99,9 @@ def score_costmap(
 ) -> dict[str, float]:
     """FOR and obstacle recall of one costmap inside its own window (see the module docstring)."""
     from glareguard import metrics
+    from schemas.costcodes import LETHAL_OBSTACLE, NO_INFORMATION
 
-    state = np.where(costs == 255, -1, np.where(costs == 254, 1, 0)).astype(np.int8)
+    state = np.where(costs == NO_INFORMATION, -1, np.where(costs == LETHAL_OBSTACLE, 1, 0)).astype(np.int8)
     shape = (int(truth.reference.shape[0]), int(truth.reference.shape[1]))
     aligned = metrics.align_grid(state, origin_xy_m, truth.resolution_m, truth.origin_xy_m, shape, -1)
     window = metrics.align_grid(

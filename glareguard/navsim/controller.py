@@ -10,6 +10,7 @@ import numpy.typing as npt
 from glareguard.navsim.grid import GridFrame
 from glareguard.navsim.robot import Pose2D, wrap_angle
 from glareguard.navsim.settings import ControllerSettings, RobotSettings
+from schemas.costcodes import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE
 
 
 def nearest_index(path_xy_m: npt.NDArray[np.float64], pose: Pose2D, from_index: int, window: int = 60) -> int:
@@ -32,7 +33,7 @@ def segment_clear(
     rows = np.floor((y0 + (y1 - y0) * t - frame.origin_xy_m[1]) / frame.resolution_m).astype(np.int64)
     ok = (rows >= 0) & (rows < frame.shape[0]) & (cols >= 0) & (cols < frame.shape[1])
     vals = costs[rows[ok], cols[ok]]
-    return not bool(np.any((vals == 253) | (vals == 254)))
+    return not bool(np.any((vals == INSCRIBED_INFLATED_OBSTACLE) | (vals == LETHAL_OBSTACLE)))
 
 
 def lookahead_point(

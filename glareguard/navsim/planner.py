@@ -23,12 +23,13 @@ import numpy.typing as npt
 
 from glareguard.errors import InputError
 from glareguard.navsim.settings import PlannerSettings
+from schemas.costcodes import INSCRIBED_INFLATED_OBSTACLE, NO_INFORMATION
 
 U8 = npt.NDArray[np.uint8]
 I64 = npt.NDArray[np.int64]
 
-BLOCKED_COST = 253
-UNKNOWN = 255
+BLOCKED_COST = INSCRIBED_INFLATED_OBSTACLE
+UNKNOWN = NO_INFORMATION
 
 
 @numba.njit(cache=True, nogil=True)
@@ -66,7 +67,7 @@ def _astar(
         c = cur - r * cols
         if (r - gr) * (r - gr) + (c - gc) * (c - gc) <= goal2:
             cv = costs[r, c]
-            if cv < 253 or cv == 255 or cur == start:
+            if cv < BLOCKED_COST or cv == UNKNOWN or cur == start:
                 found = cur
                 break
         for k in range(8):
@@ -78,9 +79,9 @@ def _astar(
             if closed[nidx]:
                 continue
             cv = costs[nr, nc]
-            if cv == 255:
+            if cv == UNKNOWN:
                 cell_cost = unknown_cost
-            elif cv >= 253:
+            elif cv >= BLOCKED_COST:
                 if (nr - sr) * (nr - sr) + (nc - sc) * (nc - sc) > esc2:
                     continue
                 cell_cost = 252.0

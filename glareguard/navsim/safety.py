@@ -15,8 +15,9 @@ import numpy.typing as npt
 
 from glareguard.navsim.grid import GridFrame
 from glareguard.navsim.robot import Pose2D
+from schemas.costcodes import LETHAL_OBSTACLE
 
-LETHAL = 254
+LETHAL = LETHAL_OBSTACLE
 
 
 def lethal_ahead(

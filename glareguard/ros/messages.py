@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from glareguard.errors import InputError, SchemaError
 from glareguard.ros.cdr import CdrReader, CdrWriter
-from services.fusion.costcodes import OCCUPANCY_GRID_TABLE
+from schemas.costcodes import OCCUPANCY_GRID_TABLE
 
 NS_PER_S = 1_000_000_000
 

@@ -93,7 +93,7 @@ def default_engine(settings: FusionServiceSettings, intrinsics: Intrinsics) -> E
 
 
 def occupancy_of(costs: npt.NDArray[np.uint8]) -> npt.NDArray[np.int8]:
-    from services.fusion.costcodes import costs_to_occupancy_grid
+    from schemas.costcodes import costs_to_occupancy_grid
 
     return costs_to_occupancy_grid(costs)
 

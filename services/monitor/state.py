@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from schemas.costcodes import FREE_SPACE, INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
 from schemas.messages import Costmap, Heartbeat, ReliabilityMap, SlowdownTrigger
 from services.monitor.latency import LatencyWindow
 from services.monitor.settings import MonitorSettings
@@ -276,10 +277,10 @@ class MonitorState:
             "degraded": cm.degraded,
             "low_reliability_ratio": cm.low_reliability_ratio,
             "cells": {
-                "unknown": int(np.count_nonzero(costs == 255)),
-                "lethal": int(np.count_nonzero(costs == 254)),
-                "inscribed": int(np.count_nonzero(costs == 253)),
-                "free": int(np.count_nonzero(costs == 0)),
+                "unknown": int(np.count_nonzero(costs == NO_INFORMATION)),
+                "lethal": int(np.count_nonzero(costs == LETHAL_OBSTACLE)),
+                "inscribed": int(np.count_nonzero(costs == INSCRIBED_INFLATED_OBSTACLE)),
+                "free": int(np.count_nonzero(costs == FREE_SPACE)),
             },
         }
 

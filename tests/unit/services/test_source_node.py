@@ -58,7 +58,7 @@ def test_publishes_max_frames_at_the_rate_with_increasing_seq() -> None:
 def test_end_of_input_and_stop_event() -> None:
     bus = MemoryTransport()
     node = SourceNode(SourceSettings(robot_id=RID, rate_hz=1000.0, include_rgb=False), bus, Counting(n=3))
-    assert node.run(threading.Event()) == 3 and node.base.detail == "end of input"
+    assert node.run(threading.Event()) == 3 and node.base.detail == "end of input: 3 frames published"
     stop = threading.Event()
     stop.set()
     assert SourceNode(SourceSettings(robot_id=RID), bus, Counting()).run(stop) == 0
@@ -86,3 +86,54 @@ def test_recording_needs_a_path_and_realsense_needs_the_extra(monkeypatch: pytes
     monkeypatch.setitem(sys.modules, "pyrealsense2", None)  # import fails as if not installed
     with pytest.raises(ServiceError, match="realsense. extra of glareguard"):
         RealSenseProvider(RealSenseSettings())
+
+
+def test_lossless_flow_keeps_at_most_the_window_ahead_of_the_costmaps() -> None:
+    from schemas.messages import Costmap
+
+    hub_bus = MemoryTransport()
+    frames = hub_bus.subscribe(keys.rgbd(RID), capacity=100)
+    settings = SourceSettings(
+        robot_id=RID, include_rgb=False, flow="lossless", flow_window=2, flow_timeout_s=5.0
+    )
+    node = SourceNode(settings, hub_bus, Counting(n=6))
+    result: list[int] = []
+    runner = threading.Thread(target=lambda: result.append(node.run(threading.Event())))
+    runner.start()
+    acks = hub_bus.publisher(keys.costmap(RID))
+    seen: list[int] = []
+    deadline = time.monotonic() + 10.0
+    while len(seen) < 6 and time.monotonic() < deadline:
+        sample = frames.recv(0.5)
+        if sample is None:
+            continue
+        f = codec.decode(sample.payload, RgbdFrame)
+        # never more than flow_window frames ahead of the newest costmap (acked = seen[-1] - 1 here)
+        assert f.header.seq - (seen[-1] if seen else -1) <= 2
+        seen.append(f.header.seq)
+        cm = Costmap(
+            header=f.header,
+            resolution_m=0.05,
+            origin_xy_m=(0.0, 0.0),
+            occupancy=np.zeros((2, 2), np.int8),
+            costs=np.zeros((2, 2), np.uint8),
+            method="drm_rgf",
+            low_reliability_ratio=0.0,
+            degraded=False,
+        )
+        acks.put(codec.encode(cm))
+    runner.join(10.0)
+    assert seen == list(range(6)) and result == [6]
+    c = node.base.counters
+    assert (c["costmaps_seen"], c["frames_unacknowledged"]) == (6, 0)
+    assert node.base.detail == "end of input: 6 frames published, 6 costmaps seen, 0 without one"
+
+
+def test_lossless_flow_goes_on_after_the_timeout_and_counts_it() -> None:
+    bus = MemoryTransport()
+    settings = SourceSettings(
+        robot_id=RID, include_rgb=False, flow="lossless", flow_window=1, flow_timeout_s=0.05
+    )
+    node = SourceNode(settings, bus, Counting(n=3))
+    assert node.run(threading.Event()) == 3  # nobody acknowledges: each wait times out
+    assert node.base.counters["frames_unacknowledged"] >= 2

@@ -1,4 +1,5 @@
-"""Nav2 cost codes and the costmap -> nav_msgs/OccupancyGrid value conversion (design.md section 2)."""
+"""Nav2 cost codes and the costmap -> nav_msgs/OccupancyGrid value conversion: part of the wire contract
+(a Costmap carries both layers) and what every consumer of costs (monitor, navigation, ROS) reads."""
 
 from __future__ import annotations
 

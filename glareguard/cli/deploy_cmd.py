@@ -14,7 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 if TYPE_CHECKING:
-    from glareguard.deploy.compact import Encoding
+    from schemas.encoding import Encoding
 
 console = Console()
 deploy_app = typer.Typer(help="Robot + edge deployment: configs, credentials, probes.", no_args_is_help=True)
@@ -196,8 +196,8 @@ def _fleet_table(snapshot: dict[str, Any]) -> Table:
 
 
 def _encoding(text: str) -> Encoding:
-    from glareguard.deploy.compact import ENCODINGS
     from glareguard.errors import ConfigError
+    from schemas.encoding import ENCODINGS
 
     for enc in ENCODINGS:
         if enc == text:
@@ -211,29 +211,18 @@ def compact_cmd(
     ],
     robot: Annotated[str, typer.Option(help="robot id")],
 ) -> None:
-    """Republish a robot's costmaps zlib-compressed on glareguard/<robot>/costmap/zlib (robot host)."""
-    import signal
-    import threading
+    """Republish a robot's costmaps zlib-compressed on glareguard/<robot>/costmap/zlib (robot host).
 
+    The compactor service (services/compactor) under the service runtime, as a zenoh client."""
     import zenoh
 
-    from glareguard.bus import BusSettings, open_transport
-    from glareguard.bus.service import ServiceBase
-    from glareguard.deploy.compact import CompactRelay
+    from glareguard.launch.service import load_service_settings, run_service
 
     zenoh.init_log_from_env_or("error")
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    with open_transport(BusSettings(mode="client", config_file=config, connect=[])) as bus:
-        base = ServiceBase(bus, robot, "compactor")
-        base.state = "ok"
-        relay = CompactRelay(bus, robot)
-        while not stop.is_set():
-            relay.pump(0.1)
-            base.counters.update(relayed=relay.relayed, bytes_in=relay.bytes_in, bytes_out=relay.bytes_out)
-            base.heartbeat()
-        base.stopping()
+    sets = [f"robot_id={robot}", "bus.mode=client", f"bus.config_file={config}", "bus.connect=[]"]
+    origins = {"robot_id": "--robot", "bus.config_file": "--config"}
+    settings = load_service_settings("compactor", None, sets, origins)
+    run_service("compactor", settings, overrides=sets, origins=origins)
 
 
 def examples_cmd(

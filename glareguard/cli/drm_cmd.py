@@ -13,15 +13,29 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from glareguard.cli.app import check_out_dir, check_out_file, check_positive, write_out_text
+
 model_app = typer.Typer(help="The shipped DRM-Net model file: info and evaluation.", no_args_is_help=True)
 console = Console()
 
 
 def _write_json(path: Path | None, data: Any) -> None:
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+        write_out_text(path, json.dumps(data, indent=2, default=str) + "\n")
         console.print(f"wrote {path}")
+
+
+def _load_checkpoint(path: Path) -> tuple[Any, dict[str, Any]]:
+    """``load_checkpoint``, with a file that is not a DRM-Net checkpoint refused by name."""
+    import pickle
+
+    from glareguard.errors import ConfigError
+    from glareguard.training.train import load_checkpoint
+
+    try:
+        return load_checkpoint(path)
+    except (pickle.UnpicklingError, EOFError, KeyError, AttributeError, TypeError, RuntimeError) as exc:
+        raise ConfigError(f"cannot read checkpoint {path}: not a DRM-Net checkpoint ({exc!r})") from exc
 
 
 def _parse_crop(text: str | None) -> tuple[int, int] | None:
@@ -55,9 +69,11 @@ def train_cmd(
     export: Annotated[Path | None, typer.Option(help="ONNX path (default OUT/drm_net.onnx)")] = None,
 ) -> None:
     """Train DRM-Net (self-supervised, multi-view reference) and export the best checkpoint to ONNX."""
+    check_out_dir(out)  # before torch is imported and the corpus cached
+    check_out_file(export, "--export")
     from glareguard.settings import load_settings
     from glareguard.training.export import export_model
-    from glareguard.training.train import TrainSettings, load_checkpoint, train
+    from glareguard.training.train import TrainSettings, train
 
     overrides = [f"corpus={corpus}", f"out_dir={out}", *(set_ or [])]
     for key, val in (
@@ -76,7 +92,7 @@ def train_cmd(
         overrides.append(f"crop_hw=[{crop_hw[0]}, {crop_hw[1]}]")
     settings = load_settings(TrainSettings, config, overrides)
     result = train(settings, resume=resume, console=console)
-    model, ck = load_checkpoint(result.best_checkpoint)
+    model, ck = _load_checkpoint(result.best_checkpoint)
     onnx_path = export or settings.out_dir / "drm_net.onnx"
     metrics: dict[str, object] = {
         "val_auprc": result.val.auprc,
@@ -123,10 +139,10 @@ def export_cmd(
     tau_r: Annotated[float | None, typer.Option(help="override the validation-chosen tau_R")] = None,
 ) -> None:
     """Export a checkpoint to ONNX (concat-free, batch norm folded) and check parity with PyTorch."""
+    check_out_file(out)
     from glareguard.training.export import export_model
-    from glareguard.training.train import load_checkpoint
 
-    model, ck = load_checkpoint(checkpoint)
+    model, ck = _load_checkpoint(checkpoint)
     val = ck.get("val", {})
     tau = tau_r if tau_r is not None else float(val.get("tau_r", 0.3))
     hw = ck.get("settings", {}).get("input_hw", (240, 320))
@@ -176,13 +192,20 @@ def eval_cmd(
     out: Annotated[Path | None, typer.Option(help="JSON result file")] = None,
 ) -> None:
     """AUPRC and F1 of 1 - R for corrupted pixels on held-out simulated sequences."""
+    check_out_file(out)
     from rich.progress import Progress
 
+    from glareguard.errors import InputError, RecordingError
     from glareguard.training.cache import read_splits
     from glareguard.training.evaluate import evaluate_sequences
     from services.reliability.estimator import ReliabilityEstimator
 
-    names = read_splits(corpus)[split]
+    splits = read_splits(corpus)
+    if split not in splits:
+        raise InputError(f"--split must be one of {', '.join(splits)}, got {split!r}")
+    names = splits[split]
+    if not names:
+        raise RecordingError(f"{corpus / 'splits.json'}: split {split!r} lists no sequences")
     paths = [corpus / n for n in names]
     est = ReliabilityEstimator(model)
     with Progress(console=console) as progress:
@@ -206,6 +229,7 @@ def eval_real_cmd(
     out: Annotated[Path | None, typer.Option(help="JSON result file")] = None,
 ) -> None:
     """AUPRC of 1 - R on real D435 frames against a reference depth (positive: |D - D_ref| > 2 cm)."""
+    check_out_file(out)
     from glareguard.training.evaluate import evaluate_real
     from services.reliability.estimator import ReliabilityEstimator
 
@@ -234,6 +258,7 @@ def reliability_cmd(
     from services.reliability.estimator import ReliabilityEstimator
     from services.reliability.score_dataset import score_dataset
 
+    check_out_dir(out)
     est = ReliabilityEstimator(model, threads=threads)
     with Progress(console=console) as progress:
         task = progress.add_task("reliability", total=None)
@@ -258,6 +283,12 @@ def stress_cmd(
     out: Annotated[Path | None, typer.Option(help="JSON result file")] = None,
 ) -> None:
     """Persistent-artifact survival: 5-frame temporal filter vs multi-view reference (paper III.C)."""
+    from glareguard.errors import InputError
+
+    check_positive(artifacts=artifacts, stride=stride, speed=speed)
+    if seed < 0:
+        raise InputError(f"--seed must be >= 0, got {seed}")
+    check_out_file(out)
     from glareguard.reference.stress import run_stress
 
     results = run_stress(artifacts_per_length=artifacts, seed=seed, speed_mps=speed, stride=stride)
@@ -295,6 +326,8 @@ def bench_reliability_cmd(
     runs: Annotated[int, typer.Option(help="timed runs per configuration")] = 200,
 ) -> None:
     """DRM-Net latency at 320x240: ONNX Runtime CPU 1/2 threads (+CUDA if present) and PyTorch eager."""
+    check_positive(runs=runs)
+    check_out_file(out)
     from glareguard.bench.reliability import run_benchmark
 
     res = run_benchmark(model, runs=runs)

@@ -11,6 +11,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from glareguard.cli.app import check_out_dir, check_positive
+
 
 def eval_cmd(
     out: Annotated[Path, typer.Option("--out", help="Output folder for report.md, results.json and plots.")],
@@ -43,6 +45,9 @@ def eval_cmd(
     """Re-run the paper's Tables III-X in closed loop on the simulator, or score recordings (--dataset)."""
     from glareguard.evaluation.profiles import get_profile
 
+    check_out_dir(out)
+    if workers is not None:
+        check_positive(workers=workers)
     console = Console()
     command = "glareguard " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     if dataset:

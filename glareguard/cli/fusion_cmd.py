@@ -8,6 +8,8 @@ from pathlib import Path
 
 import typer
 
+from glareguard.cli.app import check_out_file, write_out_text
+
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     """Add the fusion commands."""
@@ -20,6 +22,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", min=0, help="Scene, trajectory and glare seed."),
     ) -> None:
         """Per-frame costmap update: RGF (numba) vs its numpy reference, Open3D TSDF and OctoMap."""
+        check_out_file(out)  # before the minutes of benchmarking, not after
         # Single-threaded comparison; must be set before numpy/open3d start their thread pools.
         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")
@@ -71,6 +74,5 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             f"| identical maps (numba vs numpy): {result['identical_maps_numba_numpy']}",
             f"| goal met: {result['goal']['met']}",
         )
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        write_out_text(out, json.dumps(result, indent=2) + "\n")
         console.print(f"wrote {out}")

@@ -130,7 +130,7 @@ def record_cmd(
     from typing import Any
 
     from glareguard.errors import RecordingError
-    from glareguard.interop.relay import RelaySettings, run_relay
+    from services.relay.node import RelaySettings, run_relay
 
     if out.exists():
         raise RecordingError(f"{out} already exists; choose a new file name")
@@ -161,8 +161,8 @@ def bridge_cmd(
     """Relay a robot's costmap and slow-down to ROS 2 (rmw_zenoh), optionally to Foxglove and MCAP."""
     from typing import Any
 
-    from glareguard.interop.relay import RelaySettings, run_relay
     from glareguard.settings import load_settings
+    from services.relay.node import RelaySettings, run_relay
 
     overrides = [
         "ros.enabled=true",

@@ -108,7 +108,7 @@ def up_cmd(
         ]
     replay = source is not None
     if source is not None:
-        from glareguard.interop.replay import source_kind
+        from services.source.replay import source_kind
 
         if not source.exists():
             raise ConfigError(f"--source {source}: no such file or folder")

@@ -5,9 +5,14 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
+
+from glareguard.cli.app import check_out_file, check_positive, prepare_out_dir, write_out_text
+
+if TYPE_CHECKING:
+    from glareguard.camera import Intrinsics
 
 _SCENE_HELP = "corridor | glass | window"
 _LEVEL_HELP = "L0 | L1 | L2"
@@ -21,6 +26,14 @@ def _progress(description: str, total: int):  # type: ignore[no-untyped-def]
     )
     task = prog.add_task(description, total=total)
     return prog, task
+
+
+def _intrinsics(width: int, height: int) -> Intrinsics:
+    """The D435 intrinsics at ``width`` x ``height`` (scaled from 848x480); InputError unless positive."""
+    from glareguard.camera import D435_848x480
+
+    check_positive(width=width, height=height)
+    return D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
@@ -53,20 +66,18 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             return
         from rich.console import Console
 
-        from glareguard.camera import D435_848x480
         from glareguard.errors import InputError
         from glareguard.sim.sequence import check_choice, record_sequence
 
         check_choice(scene, glare)
-        if frames < 1:
-            raise InputError(f"--frames must be >= 1, got {frames}")
+        check_positive(frames=frames)
         if seed < 0:
             raise InputError(f"--seed must be >= 0, got {seed}")
         if out is None:
             raise InputError(
                 "--out DIR is required to write a recording (or use a subcommand: stats, corpus)"
             )
-        k = D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
+        k = _intrinsics(width, height)
         prog, task = _progress(f"{scene} {glare}", frames)
         with prog:
             path = record_sequence(
@@ -116,9 +127,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                 )
         if frames < 1 or sequences < 1 or seed < 0:
             raise InputError("--frames and --sequences must be >= 1 and --seed >= 0")
-        from glareguard.camera import D435_848x480
-
-        k = D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
+        k = _intrinsics(width, height)
+        check_out_file(json_out, "--json")
         console = Console(width=max(Console().width, 130))
         results: list[dict[str, Any]] = []
         prog, task = _progress("rendering", frames * sequences * len(scenes) * len(levels))
@@ -154,7 +164,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             "obstacle band [0.1, 2.0] m (raw, and after a 5x5 median of the depth image)"
         )
         if json_out is not None:
-            json_out.write_text(
+            write_out_text(
+                json_out,
                 json.dumps(
                     {
                         "frames": frames,
@@ -164,7 +175,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                         "rows": results,
                     },
                     indent=2,
-                )
+                ),
+                "--json",
             )
 
     @sim_app.command("corpus")
@@ -180,14 +192,11 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         """Sequences across all scenes and levels, split by sequence 70/15/15 (splits.json)."""
         from rich.console import Console
 
-        from glareguard.camera import D435_848x480
-        from glareguard.errors import InputError
+        check_positive(frames=frames)
+        k = _intrinsics(width, height)
         from glareguard.sim.corpus import plan_corpus, write_corpus
 
-        if frames < 1:
-            raise InputError(f"--frames must be >= 1, got {frames}")
         entries = plan_corpus(sequences, seed)
-        k = D435_848x480 if (width, height) == (848, 480) else D435_848x480.scaled(width, height)
         prog, task = _progress("corpus", len(entries) * frames)
         with prog:
             write_corpus(
@@ -216,10 +225,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         from rich.console import Console
 
         from glareguard.errors import InputError
-        from glareguard.sim.figures import write_doc_figures
 
         if seed < 0 or index < 0:
             raise InputError("--seed and --index must be >= 0")
+        prepare_out_dir(out)
+        from glareguard.sim.figures import write_doc_figures
+
         for p in write_doc_figures(out, seed=seed, index=index):
             Console().print(f"wrote {p} ({p.stat().st_size // 1024} KB)")
 
@@ -230,6 +241,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", min=0, help="Scene and trajectory seed."),
     ) -> None:
         """Frames per second of render + corruption at 848x480 and 320x240, one core."""
+        check_out_file(out)  # before the benchmark, not after
         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")
         from rich.console import Console
@@ -256,7 +268,7 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             )
         Console().print(f"load average (1 min) during the run: {res['load_average_1min']}")
         Console().print(table)
-        out.write_text(json.dumps(res, indent=2))
+        write_out_text(out, json.dumps(res, indent=2))
 
 
 def _row(scene: str, level: str, c: object, target: dict[str, float], tol: float) -> dict[str, Any]:

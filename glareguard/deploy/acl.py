@@ -87,7 +87,7 @@ ROLES: dict[str, Role] = {
             "token": ("alive/fusion",),
         },
     ),
-    # Republishes fusion's costmaps compressed for links (glareguard.deploy.compact).
+    # Republishes fusion's costmaps compressed for links (services/compactor, schemas.encoding).
     "compactor": Role(
         "compactor",
         {

@@ -29,10 +29,10 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.bus.transport import Transport
-from glareguard.deploy.compact import ENCODINGS, Encoding
 from glareguard.deploy.netns import Fleet, Proc
 from glareguard.deploy.watch import read_stats
 from glareguard.errors import ServiceError
+from schemas.encoding import ENCODINGS, Encoding
 
 FRAMES_FILE = "costmap-frames.npz"
 

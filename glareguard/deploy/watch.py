@@ -28,8 +28,8 @@ import numpy as np
 
 from glareguard.bus.ring import Sample
 from glareguard.bus.transport import Transport
-from glareguard.deploy.compact import Encoding, costmap_key, payload_of
 from glareguard.deploy.seqgaps import SeqTracker
+from schemas.encoding import Encoding, costmap_key, payload_of
 
 
 @dataclass

@@ -24,18 +24,26 @@ from glareguard.evaluation.paper import METHOD_LABELS
 from glareguard.evaluation.perception import EvidenceStats
 from glareguard.evaluation.plan import TABLE_V_METHODS
 from glareguard.evaluation.report import definitions
+from glareguard.recording import Recording, read_recording
 from services.fusion.engine import CostmapEngine
 from services.fusion.settings import FusionSettings, GridSettings
 
 
-def evaluate_recording(path: Path, estimator: Any, progress: Progress | None = None) -> list[dict[str, Any]]:
-    """One row per method for the recording at ``path``."""
-    from glareguard.recording import read_recording
-
+def open_scored_recording(path: Path) -> Recording:
+    """The recording at ``path``, refused (``RecordingError``) unless it has a reference ``map.yaml``."""
     rec = read_recording(path)
-    ref = rec.reference_map
-    if ref is None:
+    if rec.reference_map is None:
         raise RecordingError(f"recording {path} has no map.yaml (reference occupancy); --dataset needs one")
+    return rec
+
+
+def evaluate_recording(
+    path: Path, estimator: Any, progress: Progress | None = None, rec: Recording | None = None
+) -> list[dict[str, Any]]:
+    """One row per method for the recording at ``path`` (``rec``: that recording, already opened)."""
+    rec = rec if rec is not None else open_scored_recording(path)
+    ref = rec.reference_map
+    assert ref is not None  # open_scored_recording refuses recordings without a map
     res = ref.resolution_m
     rows, cols = ref.occupied.shape
     side = math.ceil((max(rows, cols) * res + 2.0) / res) * res
@@ -91,16 +99,24 @@ def evaluate_recording(path: Path, estimator: Any, progress: Progress | None = N
 def run_dataset_evaluation(
     paths: list[Path], out_dir: Path, model: Path | None, command: str
 ) -> dict[str, Any]:
-    """Score every recording, write ``results.json`` and ``report.md`` into ``out_dir``."""
+    """Score every recording, write ``results.json`` and ``report.md`` into ``out_dir``.
+
+    Every recording and the model are opened, and ``out_dir`` created, before the first one is scored,
+    so a bad input fails at once; ``RecordingError`` names the recording or output path at fault.
+    """
     from services.reliability.estimator import ReliabilityEstimator
 
+    recs = [(Path(p), open_scored_recording(Path(p))) for p in paths]
     est = ReliabilityEstimator(resolve_model(model), threads=2)
     est.setup()
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RecordingError(f"cannot create output folder {out_dir}: {exc.strerror or exc}") from exc
     rows: list[dict[str, Any]] = []
     with Progress() as progress:
-        for p in paths:
-            rows += evaluate_recording(Path(p), est, progress)
+        for p, rec in recs:
+            rows += evaluate_recording(p, est, progress, rec)
     results: dict[str, Any] = _clean(
         {"mode": "dataset", "model": {"model_id": est.model_id, "tau_r": est.tau_r}, "rows": rows}
     )
@@ -122,6 +138,9 @@ def run_dataset_evaluation(
             f"{f(r['obstacle_recall'], 3)} | {f(r['hole_rate'], 1)} | {f(r['spike_rate'], 1)} | {f(r['rmse_m'], 3)} |"
         )
     lines += ["", *definitions()]
-    (out_dir / "results.json").write_text(json.dumps(results, indent=1), encoding="utf-8")
-    (out_dir / "report.md").write_text("\n".join(lines), encoding="utf-8")
+    for name, text in (("results.json", json.dumps(results, indent=1)), ("report.md", "\n".join(lines))):
+        try:
+            (out_dir / name).write_text(text, encoding="utf-8")
+        except OSError as exc:
+            raise RecordingError(f"cannot write {out_dir / name}: {exc.strerror or exc}") from exc
     return results

@@ -85,10 +85,17 @@ SPECS: tuple[ServiceSpec, ...] = (
         errors={RecordingError: "recording.path"},
     ),
     ServiceSpec(
-        "ros",
-        "glareguard.interop.relay:RelaySettings",
-        "glareguard.interop.relay_service:build",
+        "compactor",
+        "services.compactor.node:CompactorSettings",
+        "services.compactor.node:build",
         order=4,
+        optional=True,
+    ),
+    ServiceSpec(
+        "ros",
+        "services.relay.node:RelaySettings",
+        "services.relay.node:build",
+        order=5,
         optional=True,
     ),
 )

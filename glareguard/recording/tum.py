@@ -223,6 +223,16 @@ def _write_into(
 
 
 # ----------------------------------------------------------------------------------------- reader
+DEPTH_PNG_MODES = ("I;16", "I;16B", "I;16L", "I")
+
+
+def check_depth_mode(im: Image.Image, path: Path) -> None:
+    """Refuse a depth image that is not 16-bit: an 8-bit PNG holds at most 255 depth units (0.255 m
+    at depth_scale 1000), so scoring or fusing it would give plausible-looking nonsense."""
+    if im.mode not in DEPTH_PNG_MODES:
+        raise RecordingError(f"depth image {path} is {im.mode}, not a 16-bit PNG")
+
+
 def _read_list(path: Path, fields: int) -> list[list[str]]:
     try:
         text = path.read_text(encoding="utf-8")
@@ -264,6 +274,8 @@ class Recording:
     def __init__(self, path: Path) -> None:
         self.path = path
         if not path.is_dir():
+            if path.exists():
+                raise RecordingError(f"recording {path} is not a folder")
             raise RecordingError(f"recording folder {path} does not exist")
         self.intrinsics = read_camera_yaml(path / "camera.yaml")
         depth_txt = path / "depth.txt"
@@ -339,8 +351,7 @@ class Recording:
     def _read_depth(self, f: Path) -> npt.NDArray[np.float32]:
         try:
             with Image.open(f) as im:
-                if im.mode not in ("I;16", "I;16B", "I;16L", "I"):
-                    raise RecordingError(f"depth image {f} is {im.mode}, not a 16-bit PNG")
+                check_depth_mode(im, f)
                 arr = np.asarray(im)
         except OSError as exc:
             raise RecordingError(f"cannot read depth image {f}: {exc}") from exc

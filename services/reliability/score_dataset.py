@@ -2,7 +2,8 @@
 
 Reads ``depth.txt`` (and ``rgb.txt`` when present) itself, so it works on any TUM-style folder:
 depth images may be uint16 PNG (divided by ``depth_scale`` from ``camera.yaml``, default 1000 when the
-file gives none), float32 TIFF or ``.npy`` in metres. Each colour frame is matched to the depth frame
+file gives none), float32 TIFF or ``.npy`` in metres; an 8-bit depth PNG is refused, as by the
+recording reader (``glareguard.recording.tum.check_depth_mode``). Each colour frame is matched to the depth frame
 with the nearest timestamp within ``max_dt_s`` (TUM's associate.py default, 0.02 s). Everything that
 deviates from the happy path is counted and reported, never silently fixed: depth frames without a
 colour frame (scored with zero RGB channels), NaN/inf/negative depth (treated as holes), and colour
@@ -23,6 +24,7 @@ import yaml
 from PIL import Image
 
 from glareguard.errors import RecordingError
+from glareguard.recording.tum import check_depth_mode
 from services.reliability.estimator import ReliabilityEstimator
 
 F32 = npt.NDArray[np.float32]
@@ -70,6 +72,8 @@ def load_depth(path: Path, depth_scale: float) -> npt.NDArray[np.floating]:
             arr = np.load(path)
         else:
             with Image.open(path) as im:
+                if im.mode != "F":  # float32 TIFF in metres; integer images must be 16-bit
+                    check_depth_mode(im, path)
                 arr = np.asarray(im)
     except (OSError, ValueError) as exc:
         raise RecordingError(f"cannot read depth image {path}: {exc}") from exc
@@ -128,10 +132,17 @@ def score_dataset(
     max_dt_s: float = 0.02,
     progress: Callable[[int, int], None] | None = None,
 ) -> ScoreReport:
-    """Write one reliability PNG per depth frame of ``dataset`` into ``out_dir``."""
-    if not (dataset / "depth.txt").exists():
+    """Write one reliability PNG per depth frame of ``dataset`` into ``out_dir``.
+
+    The recording (its lists and first depth frame) and the model are checked before ``out_dir`` is
+    created, so a refused input leaves nothing behind. Raises ``RecordingError`` for a bad recording
+    or an ``out_dir`` that cannot be created or written.
+    """
+    if not (dataset / "depth.txt").is_file():
         raise RecordingError(f"{dataset} is not a TUM-layout recording: depth.txt is missing")
     depth_list = read_list(dataset / "depth.txt")
+    if not depth_list:
+        raise RecordingError(f"{dataset / 'depth.txt'} lists no frames")
     rgb_list = read_list(dataset / "rgb.txt") if (dataset / "rgb.txt").exists() else []
     rep = ScoreReport()
     rep.depth_scale, rep.depth_scale_stated = depth_scale_of(dataset)
@@ -140,8 +151,12 @@ def score_dataset(
     if not rgb_list:
         rep.notes.append("no rgb.txt: every frame scored without colour (RGB channels 0)")
     matches = _associate(depth_list, rgb_list, max_dt_s)
+    load_depth(dataset / depth_list[0][1], rep.depth_scale)  # fail early on 8-bit or unreadable depth
     estimator.setup()
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RecordingError(f"cannot create output folder {out_dir}: {exc.strerror or exc}") from exc
     prev: F32 | None = None
     total_r, total_low, total_px = 0.0, 0, 0
     for k, ((_, dname), rname) in enumerate(zip(depth_list, matches, strict=True)):
@@ -169,7 +184,10 @@ def score_dataset(
         prev = depth
         png = np.clip(np.rint(r * 65535.0), 0, 65535).astype(np.uint16)
         target = out_dir / (Path(dname).stem + ".png")
-        Image.fromarray(png).save(target)
+        try:
+            Image.fromarray(png).save(target)
+        except OSError as exc:
+            raise RecordingError(f"cannot write reliability map {target}: {exc.strerror or exc}") from exc
         rep.written.append(target)
         rep.frames += 1
         total_r += float(r.sum())

@@ -182,7 +182,7 @@ def make_provider(settings: SourceSettings) -> FrameProvider:
     if settings.kind == "recording":
         return RecordingProvider(settings.recording)
     if settings.kind in ("bag", "mcap"):
-        from glareguard.interop.replay import BagProvider, McapReplayProvider
+        from services.source.replay import BagProvider, McapReplayProvider
 
         path = settings.recording.path
         if path is None:

@@ -8,10 +8,10 @@ import pytest
 
 from glareguard.bus import BusSettings
 from glareguard.bus.zenoh_transport import ZenohTransport
-from glareguard.interop.replay import source_kind
 from glareguard.launch.supervisor import Supervisor, UpOptions
 from schemas import codec, keys
 from schemas.messages import Costmap
+from services.source.replay import source_kind
 from tests.integration import _rosbag_factory as bags
 from tests.integration.conftest import free_port, wait_for
 

@@ -107,7 +107,7 @@ def test_ros_bridge_cli_relays_costmaps(tmp_path: Path) -> None:
 
 
 def test_record_cli_writes_a_replayable_mcap(tmp_path: Path) -> None:
-    from glareguard.interop.relay import iter_bus_messages
+    from glareguard.interop.busmcap import iter_bus_messages
 
     bus_ep = f"tcp/127.0.0.1:{_free_port()}"
     out = tmp_path / "run.mcap"

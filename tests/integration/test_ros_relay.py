@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from glareguard.bus import MemoryTransport
+from glareguard.interop.busmcap import iter_bus_messages
 from glareguard.interop.foxglove_view import COSTMAP_TOPIC, RELIABILITY_TOPIC, STATUS_TOPIC, FoxgloveView
-from glareguard.interop.relay import BusRelay, iter_bus_messages
 from glareguard.ros import messages as m
 from glareguard.ros.bridge import (
     OCCUPANCY_GRID,
@@ -22,6 +22,7 @@ from glareguard.ros.bridge import (
 from glareguard.ros.settings import RosSettings
 from schemas import codec, keys
 from schemas.messages import Costmap, Header, ReliabilityMap, SlowdownTrigger
+from services.relay.node import BusRelay
 
 TIMEOUT_S = 10.0
 ROBOT = "r1"

@@ -11,10 +11,10 @@ from glareguard.bus import MemoryTransport
 from glareguard.camera import Intrinsics
 from glareguard.errors import RecordingError
 from glareguard.interop.foxglove_view import FoxgloveView
-from glareguard.interop.relay import BusRelay
-from glareguard.interop.replay import BagProvider, McapReplayProvider, has_bus_messages, is_bag, source_kind
 from schemas import codec, keys
 from schemas.messages import Header, RgbdFrame
+from services.relay.node import BusRelay
+from services.source.replay import BagProvider, McapReplayProvider, has_bus_messages, is_bag, source_kind
 from tests.integration import _rosbag_factory as f
 
 

@@ -1,8 +1,8 @@
-"""A compact costmap encoding for links between hosts, chosen per subscriber.
+"""The compact costmap encoding for links between hosts, chosen per subscriber (part of the wire).
 
 The fusion service publishes every costmap in full on ``glareguard/<robot>/costmap`` (msgpack, ~115 KB
 for the default 240 x 240 window: occupancy int8 + costs uint8). A costmap is mostly long runs of
-unknown (255) and free (0), so the relay on the robot host (``glareguard deploy compact``) republishes
+unknown (255) and free (0), so the compactor service on the robot host (``services/compactor``) republishes
 each one deflated on ``glareguard/<robot>/costmap/zlib``. Zenoh only sends a key across a link when
 somebody on the far side subscribes to it, so each subscriber picks: the full key (no decode cost), or
 the compact one (fewer bytes on the link). ``glareguard bench fleet`` measures the ratio.
@@ -13,12 +13,9 @@ Decoding refuses to inflate past ``max_bytes`` (a bomb cannot exhaust memory).
 
 from __future__ import annotations
 
-import threading
-import time
 import zlib
 from typing import Literal
 
-from glareguard.bus.transport import Transport
 from glareguard.errors import SchemaError
 from schemas import codec, keys
 
@@ -61,37 +58,3 @@ def decompress(data: bytes, max_bytes: int = codec.DEFAULT_MAX_BYTES) -> bytes:
 def payload_of(data: bytes, encoding: Encoding, max_bytes: int = codec.DEFAULT_MAX_BYTES) -> bytes:
     """The full msgpack payload of a sample received on the ``encoding`` key."""
     return data if encoding == "full" else decompress(data, max_bytes)
-
-
-class CompactRelay:
-    """Republishes ``robot_id``'s full costmaps compressed; counts what it did and the byte ratio."""
-
-    def __init__(self, transport: Transport, robot_id: str) -> None:
-        self._sub = transport.subscribe(costmap_key(robot_id), capacity=64)
-        self._pub = transport.publisher(costmap_key(robot_id, "zlib"))
-        self.relayed = 0
-        self.bytes_in = 0
-        self.bytes_out = 0
-        self.compress_s = 0.0
-
-    @property
-    def ratio(self) -> float | None:
-        """Full bytes per compact byte so far (None before the first costmap)."""
-        return self.bytes_in / self.bytes_out if self.bytes_out else None
-
-    def pump(self, timeout_s: float = 0.1) -> int:
-        first = self._sub.recv(timeout_s)
-        samples = ([first] if first else []) + self._sub.drain()
-        for sample in samples:
-            t0 = time.perf_counter()
-            out = compress(sample.payload)
-            self.compress_s += time.perf_counter() - t0
-            self._pub.put(out)
-            self.relayed += 1
-            self.bytes_in += len(sample.payload)
-            self.bytes_out += len(out)
-        return len(samples)
-
-    def run(self, stop: threading.Event) -> None:
-        while not stop.is_set():
-            self.pump(0.1)

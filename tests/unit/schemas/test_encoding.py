@@ -1,4 +1,5 @@
-"""Compact costmap encoding: round trip, refusal of foreign/truncated/bomb payloads, the relay."""
+"""Compact costmap encoding (schemas.encoding): round trip, refusal of foreign/truncated/bomb payloads;
+the compactor service's relay."""
 
 from __future__ import annotations
 
@@ -9,18 +10,12 @@ import numpy as np
 import pytest
 
 from glareguard.bus import MemoryHub, MemoryTransport
-from glareguard.deploy.compact import (
-    MAGIC,
-    CompactRelay,
-    compress,
-    costmap_key,
-    decompress,
-    payload_of,
-)
 from glareguard.deploy.watch import Watcher
 from glareguard.errors import SchemaError
 from schemas import codec
+from schemas.encoding import MAGIC, compress, costmap_key, decompress, payload_of
 from schemas.messages import Costmap, Header
+from services.compactor.node import CompactRelay
 
 
 def costmap(seq: int, rows: int = 240) -> Costmap:

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from glareguard.bus import MemoryHub, MemoryTransport
-from glareguard.interop.relay import BusRelay, RelaySettings
 from glareguard.ros import messages as rosmsg
 from glareguard.ros.bridge import RosBridge
 from schemas import codec, keys
 from schemas.messages import Costmap, Header, SlowdownTrigger
+from services.relay.node import BusRelay, RelaySettings
 
 RID = "r1"
 
@@ -104,7 +104,7 @@ def test_fusion_goes_silent_then_comes_back(
     relay.pump()
     assert ros.limits == [(False, 1)]
     clock.t += 0.1  # fusion died: nothing for 1.6 s
-    with caplog.at_level(logging.WARNING, logger="glareguard.interop.relay"):
+    with caplog.at_level(logging.WARNING, logger="glareguard.ros"):
         relay.pump()
     assert ros.limits[-1] == (True, 777)  # the slow-down, as for an active trigger
     assert relay.watchdog_stale == ["no SlowdownTrigger for 1.6 s", "no costmap for 1.6 s"]
@@ -115,7 +115,7 @@ def test_fusion_goes_silent_then_comes_back(
     assert len(ros.limits) == 2  # published once per change, not on every turn
     # fusion is back: a clear trigger and a costmap clear the watchdog
     caplog.clear()
-    with caplog.at_level(logging.WARNING, logger="glareguard.interop.relay"):
+    with caplog.at_level(logging.WARNING, logger="glareguard.ros"):
         _send(bus, 2)
         relay.pump()
     assert ros.limits[-1] == (False, 2) and relay.watchdog_stale == [] and not relay.slow_down

@@ -16,7 +16,7 @@ from pathlib import Path
 from glareguard.camera import Intrinsics
 from glareguard.errors import RecordingError
 from glareguard.interop.bags import BagPlan, BagReader, intrinsics_of, iter_frames, plan_import
-from glareguard.interop.relay import BUS_ENCODING, iter_bus_messages
+from glareguard.interop.busmcap import BUS_ENCODING, iter_bus_messages
 from schemas import codec
 from schemas.messages import RgbdFrame
 from services.source.frames import SourceFrame

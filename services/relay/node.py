@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from glareguard.bus.service import ServiceBase
 from glareguard.bus.settings import BusSettings
 from glareguard.bus.transport import Subscription, Transport
-from glareguard.errors import RecordingError, SchemaError
+from glareguard.errors import SchemaError
 from glareguard.interop.foxglove_view import FoxgloveView
 from glareguard.ros import messages as rosmsg
 from glareguard.ros.bridge import RosBridge
@@ -40,8 +40,7 @@ from glareguard.ros.settings import RosSettings
 from schemas import codec, keys
 from schemas.messages import Costmap, ReliabilityMap, SlowdownTrigger
 
-BUS_ENCODING = "msgpack"
-log = logging.getLogger(__name__)
+log = logging.getLogger("glareguard.ros")
 WATCHED = (("slowdown", "SlowdownTrigger"), ("costmap", "costmap"))
 """The streams the SpeedLimit watchdog needs fresh: subscription name and what the log calls it."""
 
@@ -278,16 +277,16 @@ def run_relay(settings: RelaySettings, stop: threading.Event, on_ready: Any = No
         return dict(relay.relayed)
 
 
-def iter_bus_messages(path: Path) -> Iterator[tuple[str, int, bytes]]:
-    """``(key, log_time_ns, payload)`` of the raw bus messages recorded in an MCAP file, in time order."""
-    from mcap.reader import make_reader
+class RelayService:
+    """The relay as a service of the runtime: ``run_relay`` opens its sinks (and its own bus session)."""
 
-    try:
-        with Path(path).open("rb") as fh:
-            for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
-                if channel.message_encoding == BUS_ENCODING:
-                    yield channel.topic.lstrip("/"), int(message.log_time), bytes(message.data)
-    except OSError as exc:
-        raise RecordingError(f"cannot read {path}: {exc.strerror or exc}") from exc
-    except Exception as exc:
-        raise RecordingError(f"{path} is not a readable MCAP file: {exc}") from exc
+    def __init__(self, settings: RelaySettings) -> None:
+        self.settings = settings
+
+    def run(self, stop: threading.Event) -> dict[str, int]:
+        return run_relay(self.settings, stop)
+
+
+def build(settings: RelaySettings, transport: Transport) -> RelayService:
+    """The service runtime's entry (``glareguard.launch.registry``)."""
+    return RelayService(settings)

@@ -1,0 +1,1 @@
+"""The compactor service: compact costmaps for links between hosts."""

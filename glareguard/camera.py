@@ -1,6 +1,6 @@
 """Pinhole camera intrinsics and rigid-pose checks shared by the simulator, fusion and training.
 
-Frames follow design.md: the camera optical frame is x right, y down, z forward; a pose is the 4x4
+Frames follow docs/design.md section 2: the camera optical frame is x right, y down, z forward; a pose is the 4x4
 ``T_world_camera`` that maps camera-frame points into the world frame (z up, floor at z = 0).
 """
 

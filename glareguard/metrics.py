@@ -7,7 +7,7 @@ Depth (Table III), over pixels whose reference depth D* lies in [0.17, 10] m:
   hole rate   = share of those pixels with no valid measured depth (D = 0 or outside the range);
   spike rate  = share of those pixels that are valid with |D - D*| > max(0.05 m, 0.05 D*);
   RMSE        = sqrt(mean (D - D*)^2) over the valid ones.
-Costmap (design.md section 4), on the hysteresis state layer (-1 unknown, 0 free, 1 occupied) in the
+Costmap (docs/design.md section 4), on the hysteresis state layer (-1 unknown, 0 free, 1 occupied) in the
 reference map's frame, inside the evaluation region (cells the clean reference depth observes):
   FOR  = occupied cells / reference-free cells;  FSR = free cells / reference-free cells, where
          reference-free cells within one cell (8-neighbourhood) of a reference obstacle are left out;

@@ -1,7 +1,8 @@
 """DRM-Net latency at 320x240: ONNX Runtime CPU (1 and 2 threads), CUDA when present, PyTorch eager.
 
 One ``run_benchmark`` call measures every configuration on the same input in the same process, so the
-figures are comparable with each other (design.md: run-to-run noise on this machine is +-20-30 %).
+figures are comparable with each other; across runs on a shared host they are not (docs/design.md
+section 6).
 Times are per ``session.run`` (network only, no pre/post-processing) after warm-up. ONNX Runtime cases
 run with thread spinning off, as ``ReliabilityEstimator`` does, plus one 2-thread case with ORT's
 default spinning; the JSON records the 1-minute load average, since other processes change the figures.

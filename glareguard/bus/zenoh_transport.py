@@ -1,6 +1,6 @@
 """The Zenoh implementation of the transport.
 
-Measured on this machine (design.md section 5): Zenoh's default congestion control DROP loses most
+Transport rules (docs/design.md section 5): Zenoh's default congestion control DROP loses
 back-to-back large puts, so publishers use BLOCK; subscribers hand samples to a newest-wins
 ``RingBuffer`` so a slow consumer bounds the stall instead of queueing stale frames. Zenoh's Python
 callbacks run on non-daemon threads: everything here is closed by ``ZenohTransport.close()``.

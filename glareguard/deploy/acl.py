@@ -1,6 +1,6 @@
 """Zenoh access-control lists for glareguard routers, built from one table of roles.
 
-Zenoh enforces an ACL only at the node that holds it (design.md section 5), so every router holds the
+Zenoh enforces an ACL only at the node that holds it (docs/design.md section 5), so every router holds the
 rules for the links it terminates, with ``default_permission: deny``: a message no rule allows is
 dropped. A role says what a subject may do on each robot's keys; each verb expands to the Zenoh
 messages and flows a router sees for it:
@@ -67,7 +67,8 @@ class Role:
     grants: Mapping[Verb, tuple[str, ...]] = field(default_factory=dict)
 
 
-# The services of one robot and the read-only consumers. Suffixes follow schemas.keys.
+# The services of one robot and the read-only consumers. Suffixes follow schemas.keys; what the services
+# publish and subscribe must match the channel table (schemas.channels), which a test checks.
 ROLES: dict[str, Role] = {
     "source": Role("source", {"publish": ("rgbd", "status/source"), "token": ("alive/source",)}),
     "reliability": Role(
@@ -96,11 +97,12 @@ ROLES: dict[str, Role] = {
             "token": ("alive/compactor",),
         },
     ),
-    # The monitor reads everything a robot publishes except raw frames; it may only announce itself.
+    # The monitor reads everything a robot publishes (raw frames only for its colour overlay: they reach
+    # it on the robot's own host, since no link role carries them); it may only announce itself.
     "monitor": Role(
         "monitor",
         {
-            "subscribe": ("costmap", "costmap/zlib", "reliability", "slowdown", "status/*"),
+            "subscribe": ("rgbd", "costmap", "costmap/zlib", "reliability", "slowdown", "status/*"),
             "query": ("costmap", "slowdown"),
             "watch": ("alive/*",),
             "publish": ("status/monitor",),

@@ -1,4 +1,4 @@
-"""Hosts on one machine: two Linux network namespaces joined by a veth pair (design.md section 5).
+"""Hosts on one machine: two Linux network namespaces joined by a veth pair (docs/design.md section 5).
 
 ``HostPair.create()`` makes ``<tag>-r`` (robot) and ``<tag>-e`` (edge) with a veth between them,
 10.77.0.1/24 on the robot side and 10.77.0.2/24 on the edge side, loopback up in both. The addresses

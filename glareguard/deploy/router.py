@@ -1,5 +1,5 @@
-"""``glareguard router``: a Zenoh router run from Python (design.md section 5: the eclipse-zenoh wheel
-can be the router, so a host needs no ``zenohd`` binary).
+"""``glareguard router``: a Zenoh router run from Python (docs/design.md section 5: the eclipse-zenoh
+wheel can be the router, so a host needs no ``zenohd`` binary).
 
 The router runs until SIGTERM/SIGINT (systemd's stop) and then closes its session, because a zenoh
 session left open keeps a non-daemon thread alive and the process would hang at exit.

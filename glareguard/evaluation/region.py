@@ -1,4 +1,4 @@
-"""Aligning a method's costmap with the reference map, and the evaluation region (design.md section 4).
+"""Aligning a method's costmap with the reference map, and the evaluation region (docs/design.md section 4).
 
 The engine's window and the reference map both lie on the world cell lattice at the same resolution,
 so ``glareguard.metrics.align_grid`` pastes one into the other. The evaluation region is the set of

@@ -5,7 +5,7 @@ a colour ``sensor_msgs/Image`` (rgb8, bgr8, rgba8, bgra8, mono8), ``sensor_msgs/
 depth camera and ``tf2_msgs/TFMessage`` on ``/tf`` and ``/tf_static``. Each depth frame is paired
 with the colour frame nearest in header time (within ``sync_tolerance_s``) and gets the pose
 ``T_world_camera`` of its header frame from the TF tree at that time (interpolated between TF
-samples). The output is the TUM RGB-D layout of design.md section 2 (depth PNGs in millimetres,
+samples). The output is the TUM RGB-D layout of docs/design.md section 2 (depth PNGs in millimetres,
 ``depth_scale`` 1000), written by ``glareguard.recording.write_recording`` (atomically).
 
 Reading uses the ``rosbags`` package (pure Python, deserialises with the definitions stored in the

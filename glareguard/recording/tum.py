@@ -1,4 +1,4 @@
-"""TUM RGB-D recordings (design.md section 2): write atomically, read lazily.
+"""TUM RGB-D recordings (docs/design.md section 2): write atomically, read lazily.
 
 Layout::
 

@@ -204,7 +204,7 @@ def decode_speed_limit(payload: bytes) -> SpeedLimit:
 # --- costmap conversion ----------------------------------------------------------------------
 
 
-# Nav2's costmap -> OccupancyGrid table (design.md section 2), defined once beside the cost codes.
+# Nav2's costmap -> OccupancyGrid table (docs/design.md section 2), defined once beside the cost codes.
 NAV2_COST_TO_OCCUPANCY: npt.NDArray[np.int8] = OCCUPANCY_GRID_TABLE
 
 

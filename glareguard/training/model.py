@@ -9,7 +9,8 @@ and each decoder's concatenation is removed, which is exact because
   the per-channel folded bias and ReLU split the same way;
 - a pointwise conv on ``cat(a, b)`` is ``pw_a(a) + pw_b(b)`` (the bias added once).
 
-ONNX Runtime then never materialises the concatenated tensors (design.md: 5.9 ms vs 6.5-8.7 ms).
+ONNX Runtime then never materialises the concatenated tensors, which makes the graph faster
+(docs/design.md section 6; ``glareguard bench reliability`` times it, docs/bench/reliability.json).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Camera model of the fusion core: input checks, validity/range gate, back-projection, world transform.
 
-Conventions (design.md section 2): depth is float32 metres (H, W) with 0.0 = no measurement; the camera
-optical frame is x right, y down, z forward; ``T_world_camera`` maps camera points to the world (z up).
+Conventions (docs/design.md section 2): depth is float32 metres (H, W) with 0.0 = no measurement; the
+camera optical frame is x right, y down, z forward; ``T_world_camera`` maps camera points to the world (z up).
 The arithmetic here is written term by term in the same order as the numba kernel in ``kernels.py``
 (no BLAS matmul), so the numpy reference and the kernel produce bit-identical cells.
 """

@@ -1,7 +1,7 @@
 """Reliability-guided fusion (RGF), Eq. 3-4 of the paper, as a plain-numpy reference (``rgf_numpy``).
 
-The rule, per frame and per grid cell g (design.md section 3; the numba kernel in ``kernels.py`` runs
-the same rule and is tested to give bit-identical maps):
+The rule, per frame and per grid cell g (docs/design.md section 3; the numba kernel in ``kernels.py``
+runs the same rule and is tested to give bit-identical maps):
 
 1. A pixel u is *valid* when its depth is in the sensor range; it is *accepted* when the gate passes:
    ``weighted_gate`` (paper default) R(u) >= tau_R with weight w = R(u); ``gate_only`` R(u) >= tau_R
@@ -27,7 +27,7 @@ the same rule and is tested to give bit-identical maps):
    This step is the update rule (``rules.py``): ``paper`` (Eq. 3, the default) or a named variant.
 5. Hysteresis (``hysteresis.py``) on the cells that had evidence.
 
-Consequence the paper leaves implicit (design.md): a cell seen only with reliability R converges to
+Consequence the paper leaves implicit (docs/design.md section 3): a cell seen only with reliability R converges to
 p = R, so with R < T_on it is never marked, however often it is seen. Clearing (obs = 0) is not weighted
 by R: p <- lambda p for any accepted pixel. Steps 1-3 and 5 are the paper's for every rule; a variant
 changes only step 4, as another ``UpdateRule`` in ``rules.py`` (its name in ``UPDATE_RULES``).

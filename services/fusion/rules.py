@@ -7,7 +7,7 @@ keeps, or 0 for a cell that only had clearing evidence (floor hits, rays). A rul
 to the new p (float32); hysteresis follows on the same cells. Cells without evidence keep p (Eq. 4).
 
 * ``paper`` (the default): Eq. 3, p <- lambda p + (1 - lambda) E. A cell seen only with reliability R
-  settles at R, so R < T_on never marks it (design.md section 3).
+  settles at R, so R < T_on never marks it (docs/design.md section 3).
 * ``rate``: reliability as the update *rate*, not the target. A marked cell moves towards obs = 1 at a
   speed scaled by its mean reliability, p <- p + (1 - lambda) Rbar (1 - p); a cleared cell gets the
   paper's p <- lambda p. Confident evidence converges as fast as the paper's rule with R = 1, uncertain

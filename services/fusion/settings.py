@@ -1,4 +1,4 @@
-"""Settings of the fusion core: every Table II value and every design.md default is a field here.
+"""Settings of the fusion core: every Table II value and every docs/design.md section 3 default is a field.
 
 Nested sections keep overrides readable (``rgf.tau_r=0.4``, ``grid.size_m=8``). Defaults are the paper's
 Table II unless the docstring of a field says where else they come from.
@@ -115,7 +115,7 @@ class DegradedSettings(_Section):
 
 
 class BaselineSettings(_Section):
-    """Parameters of the four baselines (design.md section 3)."""
+    """Parameters of the four baselines (docs/design.md section 3)."""
 
     median_kernel: int = Field(5, ge=1)
     median_min_valid_fraction: float = Field(0.5, gt=0.0, le=1.0)

@@ -19,7 +19,7 @@ def test_pub_sub_query_liveliness_over_a_router(router_endpoint: str) -> None:
         pub = a.publisher("t/data")
         token = a.liveliness_token("t/alive/a")
         wait_for(lambda: watch.alive() == {"t/alive/a"}, 5.0, "liveliness token")
-        payload = bytes(range(256)) * 224  # 57 KB, the size design.md measured DROP losing
+        payload = bytes(range(256)) * 224  # 57 KB, the burst size of docs/design.md section 5 (DROP lost it)
 
         # the subscription is declared before the first put, but routing may need a moment: probe first
         def probe() -> Sample | None:

@@ -12,7 +12,7 @@ from ros2_pyterfaces.core.std_msgs.msg import Header
 from glareguard.errors import SchemaError
 from glareguard.ros.typehash import MESSAGE_DEFINITIONS, FieldDef, type_description, type_hash
 
-# The hash rmw_zenoh puts into the OccupancyGrid data key (design.md section 5, seen on a Jazzy network).
+# The hash rmw_zenoh puts into the OccupancyGrid data key (docs/design.md section 5, seen on a Jazzy network).
 KNOWN_OCCUPANCY_GRID = "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7"
 
 # nav2_msgs is not in ros2-pyterfaces' common_interfaces; its .msg (Humble..Rolling) is

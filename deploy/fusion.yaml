@@ -14,9 +14,9 @@ join_wait_latency_factor: 1.5  # nor less than 1.5 x the reliability stage's rec
 overload: reuse              # a frame without its own map: the newest map within 0.1 s / 5 cm / 3 deg, else not fused
 reliability_timeout_s: 1.0   # then: validity gating + slow-down, until maps return
 fusion:
-  # rule: rate (reliability scales the update rate) or paper (Eq. 3-4, the library default). Closed loop
-  # at L2 (docs/evaluation/report.md, N = 21, same estimator and gate): rate 71.4 % success, 1 collision,
-  # obstacle recall 0.925, FOR 0.090; paper 76.2 %, 4 collisions, recall 0.860, FOR 0.070.
+  # rule: rate (reliability scales the update rate) or paper (Eq. 3-4, the library default). rate is
+  # shipped for fewer collisions at L2 in closed loop, same estimator and gate: the comparison is in
+  # docs/evaluation/report.md (numbers in docs/evaluation/results.json, reading in docs/evaluation/README.md).
   rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3, rule: rate}
   hysteresis: {t_on: 0.7, t_off: 0.5}
   grid: {size_m: 12.0, resolution_m: 0.05}

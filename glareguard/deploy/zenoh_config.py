@@ -260,7 +260,7 @@ def edge_router_config(plan: DeploymentPlan, password: str) -> dict[str, Any]:
         **_common(plan),
         "transport": {
             # Hosts share no memory. On one machine (namespaces) zenoh would otherwise move payloads
-            # through /dev/shm and only metadata over TLS: measured, 3 kB/s on a veth carrying 1.2 MB/s.
+            # through /dev/shm and send only metadata over TLS, so the veth would not carry the data.
             "shared_memory": {"enabled": False},
             "link": {"tls": _tls(plan, plan.edge.name), "tx": _tx(plan)},
             "auth": {

@@ -15,9 +15,9 @@ Camera rate: the loop steps every ``dt_s`` (0.2 s) but the D435 streams at 30 FP
 forgetting factor lambda = 0.85 is per camera frame. ``frames_per_step`` (6) holds each rendered frame
 for the camera frames of its step: the method fuses it that many times, so a cell's evidence builds up
 and decays at the robot's rate in seconds. Fusing once per step would stretch lambda's time constant
-from 0.22 s to 1.3 s and let every EMA method average phantoms away (measured on 6 L2 trials before
-the spike-offset bound: validity gating FOR 0.062 at one fusion per step against 0.133 at six, baseline
-TSDF 0.170 against 0.457). Holding is an
+from 0.22 s to 1.3 s and let every EMA method average phantoms away (seen once on a few L2 trials
+before the spike-offset bound: both validity gating and the baseline TSDF had a much lower FOR with one
+fusion per step than with six; no committed artifact, see docs/simulator.md). Holding is an
 approximation: within a step the pose and the artifacts do not change, which over-counts artifacts
 shorter than a step. The reliability estimator runs once per rendered frame (its input is the same).
 """

@@ -47,7 +47,7 @@ PROFILES: dict[str, EvalProfile] = {
         max_distance_m=5.0,
         runtime_frames=20,
     ),
-    # Half resolution: at 848 x 480 a closed-loop step costs ~4x more (ray casting + fusion) and the
+    # Half resolution: at 848 x 480 a closed-loop step ray-casts and fuses four times the pixels and the
     # full protocol would not fit the machine; DRM-Net sees 320 x 240 either way.
     "full": EvalProfile(name="full", width=424, height=240),
     "full-native": EvalProfile(name="full-native"),

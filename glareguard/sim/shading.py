@@ -30,7 +30,7 @@ def hash01(a: int, b: int, c: int) -> float:
 
 @njit(cache=True, fastmath=True, inline="always")
 def _fsin(x: float) -> float:
-    """Parabolic sine (max error ~5 %): textures need the shape, not libm's accuracy, at a third the cost."""
+    """Parabolic sine (max error ~5 %): textures need the shape, not libm's accuracy, at a lower cost."""
     x = x - 6.283185307179586 * np.floor((x + 3.141592653589793) / 6.283185307179586)
     return 1.2732395447351628 * x - 0.40528473456935109 * x * abs(x)
 

@@ -135,7 +135,7 @@ class DemoFeeder:
         gated = self.scenario == "ok" or self.rng.random() < 0.05
         pose = pose_at(t - t0)
         cached = self._costs.get(rid)
-        if cached is None or t - cached[0] >= 0.2 or cached[1] != gated:  # ~23 ms each: 5 Hz is plenty
+        if cached is None or t - cached[0] >= 0.2 or cached[1] != gated:  # costs_for is slow: 5 Hz is plenty
             cached = (t, gated, costs_for(pose, 0 if gated else 6, self.rng))
             self._costs[rid] = cached
         costs = cached[2]

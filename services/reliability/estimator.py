@@ -120,8 +120,9 @@ class ReliabilityEstimator:
         spin: bool = False,
     ):
         """``spin``: let ORT's intra-op threads busy-wait between ops (its default). Off by default:
-        on a 2-core host shared with the fusion service, spinning threads steal the other core and
-        2 threads ran at 9.9 ms median with spinning vs 5.7 ms without (1 thread: 5.7 ms either way)."""
+        on a 2-core host shared with the fusion service, spinning threads steal the other core, and it
+        gains next to nothing when that core is free (docs/design.md section 6; ``glareguard bench
+        reliability`` times both, docs/bench/reliability.json)."""
         if threads < 1:
             raise InputError(f"threads must be >= 1, got {threads}")
         self.model_path = Path(model_path) if model_path is not None else DEFAULT_MODEL_PATH

@@ -91,7 +91,7 @@ def _bilinear_u8(
     out: npt.NDArray[np.float32],
 ) -> None:  # pragma: no cover - compiled
     # The RGB frame is the hot path of every reliability prediction: numpy's fancy indexing over
-    # (H, W, 3) costs ~3 ms at 848x480. Same float32 arithmetic as the numpy path (row blend, then
+    # (H, W, 3) at 848x480 is slow. Same float32 arithmetic as the numpy path (row blend, then
     # column blend), so both give identical values.
     for i in range(out.shape[0]):
         top = image[r0[i]]
@@ -120,8 +120,8 @@ def _bilinear_f32(
     wc: npt.NDArray[np.float32],
     out: npt.NDArray[np.float32],
 ) -> None:  # pragma: no cover - compiled
-    # Upsampling the network output to 848x480 is every frame's other hot spot (~5 ms with numpy's
-    # fancy indexing). The numpy path blends rows first (rows = top + (bot - top) * wr), then columns
+    # Upsampling the network output to 848x480 is every frame's other hot spot (with numpy's fancy
+    # indexing). The numpy path blends rows first (rows = top + (bot - top) * wr), then columns
     # of that result: the same float32 operations in the same order, so the values are identical.
     for i in range(out.shape[0]):
         top = image[r0[i]]

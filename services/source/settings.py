@@ -25,7 +25,8 @@ class SimSourceSettings(_Section):
         ge=0,
         description=(
             "render this many frames of the trajectory at start-up and replay them forwards and backwards "
-            "(the ray-cast simulator renders ~15 frames/s on 2 cores, below 30 FPS); 0 renders live"
+            "(the ray-cast simulator renders below 30 FPS on a 2-core host: glareguard bench sim); "
+            "0 renders live"
         ),
     )
     speed_m_s: float = Field(default=0.5, gt=0)

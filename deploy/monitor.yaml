@@ -8,5 +8,6 @@ bus:
 host: 127.0.0.1      # loopback only unless deliberately exposed
 port: 8080
 expected_services: [source, reliability, fusion]
+rgb_overlay: true     # the dashboard draws reliability over the camera image (this host only)
 heartbeat_stale_s: 2.0
 latency_window_s: 10.0

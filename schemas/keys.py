@@ -22,21 +22,6 @@ PREFIX = "glareguard"
 _ROBOT = re.compile(ROBOT_ID_PATTERN)
 _SERVICE = re.compile(r"^[a-z][a-z0-9_\-]{0,31}$")
 
-# The channels as (suffix, message type name, description); the AsyncAPI generator reads this table.
-CHANNELS: tuple[tuple[str, str, str], ...] = (
-    ("rgbd", "RgbdFrame", "RGB-D frames with intrinsics and camera pose, from the source service"),
-    ("reliability", "ReliabilityMap", "quantised DRM-Net reliability maps, one per served frame"),
-    (
-        "costmap",
-        "Costmap",
-        "one costmap per fused frame (gated: false marks a frame drm_rgf fused without a reliability "
-        "map); a queryable answers with the latest",
-    ),
-    ("slowdown", "SlowdownTrigger", "slow-down trigger on every transition and once a second"),
-    ("status/{service}", "Heartbeat", "service heartbeats (state, mode, counters)"),
-)
-
-
 def _robot(robot_id: str) -> str:
     if not _ROBOT.match(robot_id):
         raise ValueError(f"robot id {robot_id!r} must match {ROBOT_ID_PATTERN}")

@@ -24,7 +24,8 @@ from schemas.arrays import WireArray
 
 SCHEMA_VERSION = 1
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
-SERVICE_NAMES = ("source", "reliability", "fusion", "monitor")
+# Every service that heartbeats on the wire (glareguard.launch.registry declares how each one runs).
+SERVICE_NAMES = ("source", "reliability", "fusion", "monitor", "compactor", "ros")
 
 
 class _Message(BaseModel):

@@ -97,12 +97,11 @@ ROLES: dict[str, Role] = {
             "token": ("alive/compactor",),
         },
     ),
-    # The monitor reads everything a robot publishes (raw frames only for its colour overlay: they reach
-    # it on the robot's own host, since no link role carries them); it may only announce itself.
+    # The monitor reads what a robot publishes except raw frames; it may only announce itself.
     "monitor": Role(
         "monitor",
         {
-            "subscribe": ("rgbd", "costmap", "costmap/zlib", "reliability", "slowdown", "status/*"),
+            "subscribe": ("costmap", "reliability", "slowdown", "status/*"),
             "query": ("costmap", "slowdown"),
             "watch": ("alive/*",),
             "publish": ("status/monitor",),

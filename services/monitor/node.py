@@ -19,13 +19,16 @@ from services.monitor.state import FleetState, MonitorState
 class _RobotFeed:
     """The subscriptions of one watched robot, feeding its ``MonitorState``."""
 
-    def __init__(self, transport: Transport, rid: str, state: MonitorState) -> None:
+    def __init__(
+        self, transport: Transport, rid: str, state: MonitorState, rgb_overlay: bool = False
+    ) -> None:
         self.rid = rid
         self.state = state
         # Costmaps are small and each one carries a latency sample: keep enough to never skip one.
         self.costmaps = transport.subscribe(keys.costmap(rid), capacity=256)
         self.reliability = transport.subscribe(keys.reliability(rid), capacity=1)
-        self.frames = transport.subscribe(keys.rgbd(rid), capacity=1)  # for the overlay, newest only
+        # for the overlay, newest only, and only when asked: frames are the wire's largest messages
+        self.frames = transport.subscribe(keys.rgbd(rid), capacity=1) if rgb_overlay else None
         self.status = transport.subscribe(keys.status(rid), capacity=64)
         self.slowdown = transport.subscribe(keys.slowdown(rid), capacity=64)
         self.alive = transport.liveliness(keys.alive(rid))
@@ -44,7 +47,10 @@ class MonitorNode:
             for rid in settings.robot_ids
         }
         self.base = self.bases[settings.robot_id]
-        self._feeds = [_RobotFeed(transport, rid, self.fleet.robots[rid]) for rid in settings.robot_ids]
+        self._feeds = [
+            _RobotFeed(transport, rid, self.fleet.robots[rid], settings.rgb_overlay)
+            for rid in settings.robot_ids
+        ]
         for base in self.bases.values():
             base.state = "ok"
 
@@ -99,7 +105,7 @@ class MonitorNode:
                 rm = self._decode(feed, rel, ReliabilityMap)
                 if rm is not None:
                     state.on_reliability(rm)
-                frame_sample = feed.frames.try_recv()
+                frame_sample = feed.frames.try_recv() if feed.frames is not None else None
                 frame = self._decode(feed, frame_sample, RgbdFrame) if frame_sample is not None else None
                 if frame is not None and frame.rgb is not None:
                     state.on_rgb(frame.rgb)

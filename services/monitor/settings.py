@@ -48,6 +48,12 @@ class MonitorSettings(BaseModel):
     preview_interval_s: float = Field(
         default=0.5, gt=0, description="how often to decode a reliability preview"
     )
+    rgb_overlay: bool = Field(
+        default=False,
+        description="also subscribe to the raw RGB-D frames (newest only) to draw the reliability preview "
+        "over the camera image: on the robot's own host only (no ACL role grants frames to readers), and "
+        "every frame then reaches the monitor process",
+    )
     heartbeat_period_s: float = Field(default=0.5, gt=0)
 
     @field_validator("robot_id", "robot_ids", mode="before")

@@ -13,7 +13,7 @@ published, costmaps fusion made, and how many of them fusion fused without a rel
 a costmap for every frame never hides frames that went without DRM-Net. The host's load average is
 recorded before the services start, at the start of the window and at its end.
 
-Pass criteria of the issue: zero sequence gaps at the subscriber, RSS growth under 5 % per service,
+Pass criteria: zero sequence gaps at the subscriber, RSS growth under 5 % per service,
 latency p99 reported. The command reports; it does not hide a failed criterion.
 """
 

@@ -123,7 +123,7 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
     ]
     rate_goals = {g["goal"]: g for g in r.get("goals_rate_rule") or []}
     out += [
-        "## Goals for DRM+RGF at L2 (issue 6; binding on the full profile)",
+        "## Goals for DRM+RGF at L2 (the project's targets; binding on the full profile)",
         "",
         "DRM+RGF with the paper's update rule (Eq. 3-4) is the binding row; beside it the same estimator "
         "and gate with our `rate` rule (`services/fusion/rules.py`), the rule `deploy/fusion.yaml` ships.",
@@ -208,7 +208,7 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
             "its own map: FOR / FSR / recall at equal coverage. In closed loop a robot that its phantoms hold "
             "in place observes less, and re-observes the same cells from one viewpoint, which lowers its FOR; "
             "this table separates the map's corruption from that coupling. Informative only: the honesty "
-            "checks use the closed-loop Table V, as issue 6 states.",
+            "checks use the closed-loop Table V.",
             "",
             "| Glare level | Method | FOR ↓ | FSR ↑ | Obstacle recall ↑ | N |",
             "|---|---|---|---|---|---|",

@@ -198,7 +198,7 @@ def honesty_checks(table_v: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def goal_checks(table_v: dict[str, dict[str, Any]], method: str = "drm_rgf") -> list[dict[str, Any]]:
-    """The issue's goals for DRM+RGF at L2 (full profile); ``method`` picks the update-rule row."""
+    """The project's goals for DRM+RGF at L2 (full profile); ``method`` picks the update-rule row."""
     row = table_v.get("L2", {}).get(method)
     if row is None:
         return []

@@ -93,7 +93,8 @@ def local_std(depth_m: F32, size: int = 5) -> F32:
 
 
 def evaluate_real(estimator: ReliabilityEstimator, dataset: Path, tol_m: float = 0.02) -> dict[str, Any]:
-    """The real-frame check of issue 4 on a folder laid out like ``cleargrasp-d435``."""
+    """The real-frame check (AUPRC of 1 - R on real D435 frames) on a folder laid out like
+    ``cleargrasp-d435``."""
     estimator.setup()
     scale, _ = depth_scale_of(dataset)
     depth_list = read_list(dataset / "depth.txt")

@@ -28,9 +28,10 @@ from glareguard.deploy.netns import EDGE_ADDR, ROBOT_ADDR, HostPair, Proc
 from glareguard.deploy.watch import read_stats
 from glareguard.deploy.zenoh_config import DeploymentPlan, EdgeHost, RobotHost, host_specs, render_all
 from glareguard.errors import ServiceError
+from glareguard.launch.registry import ROBOT_PIPELINE
 
 T = TypeVar("T")
-ROBOT_SERVICES = ("fusion", "reliability", "source")  # start order: consumers first
+ROBOT_SERVICES: tuple[str, ...] = ROBOT_PIPELINE  # the registry's start order: consumers first
 
 
 def repo_deploy_dir() -> Path:

@@ -35,8 +35,10 @@ class ServiceSpec:
     order: int
     host: Host = "robot"
     errors: dict[type[BaseException], str] = field(default_factory=dict)
-    # started by `glareguard up` unless asked for (the ROS relay / Foxglove view)
+    # started by `glareguard up` only when asked for (the compactor, the ROS relay / Foxglove view)
     optional: bool = False
+    # a robot or edge deployment gives it its own zenoh user and ACL role (``glareguard deploy init``)
+    deployed: bool = True
 
     @property
     def config_file(self) -> str:
@@ -97,11 +99,17 @@ SPECS: tuple[ServiceSpec, ...] = (
         "services.relay.node:build",
         order=5,
         optional=True,
+        deployed=False,
     ),
 )
 SERVICES: dict[str, ServiceSpec] = {s.name: s for s in SPECS}
 # `glareguard up`'s default set, consumers first so no early frame is lost
 START_ORDER: tuple[str, ...] = tuple(s.name for s in sorted(SPECS, key=lambda s: s.order) if not s.optional)
+# the services of one robot host in a deployment, in start order, and those with a zenoh user there
+ROBOT_PIPELINE: tuple[str, ...] = tuple(n for n in START_ORDER if SERVICES[n].host == "robot")
+ROBOT_DEPLOYED: tuple[str, ...] = tuple(
+    s.name for s in sorted(SPECS, key=lambda s: s.order) if s.host == "robot" and s.deployed
+)
 
 
 def spec(name: str) -> ServiceSpec:

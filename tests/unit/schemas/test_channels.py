@@ -122,3 +122,16 @@ def test_asyncapi_lists_every_channel_with_its_publisher_and_subscribers() -> No
     for ch in CHANNELS:
         entry = addresses[f"{keys.PREFIX}/{{robot_id}}/{ch.suffix}"]
         assert entry["x-subscribers"] == list(ch.subscribers) and entry["x-queryable"] == ch.queryable
+
+
+def test_the_lists_of_service_names_derive_from_the_registry() -> None:
+    from glareguard.deploy.harness import ROBOT_SERVICES as HARNESS
+    from glareguard.deploy.zenoh_config import ROBOT_SERVICES as USERS
+    from glareguard.launch.registry import START_ORDER
+    from services.monitor.settings import MonitorSettings
+
+    assert HARNESS == ("fusion", "reliability", "source")
+    assert set(USERS) == {"source", "reliability", "fusion", "compactor"}
+    assert START_ORDER == ("monitor", "fusion", "reliability", "source")
+    # the monitor (a lower layer than the registry) keeps its own default: it must match
+    assert set(MonitorSettings().expected_services) == {n for n in START_ORDER if n != "monitor"}

@@ -191,7 +191,7 @@ class ReliabilityMap(_Message):
         """Quantise float reliability in [0, 1] (clipped, NaN -> 0, rounded half up) to uint8 or uint16."""
         top = 255.0 if bits == 8 else 65535.0
         scaled = np.asarray(reliability, dtype=np.float32) * np.float32(top)
-        scaled += np.float32(0.5)  # round half up (np.rint is ~10x slower here)
+        scaled += np.float32(0.5)  # round half up (cheaper than np.rint here)
         np.clip(scaled, 0.0, top + 0.5, out=scaled)  # NaN stays NaN ...
         scaled[np.isnan(scaled)] = 0.0  # ... and becomes 0 (unreliable)
         q = scaled.astype(np.uint8 if bits == 8 else np.uint16)

@@ -29,8 +29,8 @@ from glareguard.navsim.settings import NavSettings, SlowdownSettings
 from glareguard.navsim.trial import CostmapView, Perception, run_trial
 from glareguard.settings import apply_overrides
 from services.fusion.engine import METHODS, CostmapEngine
+from services.fusion.rules import VARIANTS
 from services.fusion.settings import FusionSettings
-from services.fusion.variants import VARIANTS
 
 RELIABILITY_METHODS = ("drm_rgf",)
 ORACLE_MODEL = "oracle"

@@ -89,7 +89,7 @@ EngineFactory = Callable[[FusionServiceSettings, Intrinsics], Engine]
 def default_engine(settings: FusionServiceSettings, intrinsics: Intrinsics) -> Engine:
     from services.fusion.engine import CostmapEngine
 
-    return CostmapEngine(settings.fusion, intrinsics, settings.method, backend=settings.backend)  # type: ignore[arg-type]
+    return CostmapEngine(settings.fusion, intrinsics, settings.method, backend=settings.backend)
 
 
 def occupancy_of(costs: npt.NDArray[np.uint8]) -> npt.NDArray[np.int8]:
@@ -152,7 +152,9 @@ class FusionNode:
         self._lock = threading.Lock()
         transport.queryable(keys.costmap(rid), self._answer_costmap)
         transport.queryable(keys.slowdown(rid), self._answer_slowdown)
-        self.needs_maps = settings.method == "drm_rgf"
+        from services.fusion.engine import METHOD_TABLE
+
+        self.needs_maps = METHOD_TABLE[settings.method].uses_reliability
         if settings.pairing == "lossless":
             wait = settings.reliability_timeout_s
             self.pairing: FramePairing[tuple[RgbdFrame, int], ReliabilityMap] = FramePairing(

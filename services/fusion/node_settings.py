@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from glareguard.bus.settings import BusSettings
 from schemas.codec import DEFAULT_MAX_BYTES
 from schemas.messages import ROBOT_ID_PATTERN
-from services.fusion.settings import FusionSettings
+from services.fusion.settings import Backend, FusionSettings, Method
 
 
 class FusionServiceSettings(BaseModel):
@@ -18,8 +18,8 @@ class FusionServiceSettings(BaseModel):
     robot_id: str = Field(default="robot", pattern=ROBOT_ID_PATTERN)
     bus: BusSettings = Field(default_factory=BusSettings)
     fusion: FusionSettings = Field(default_factory=FusionSettings)
-    method: str = Field(default="drm_rgf", description="primary method (drm_rgf needs reliability maps)")
-    backend: str = Field(default="numba", description="numba (fast) or numpy (reference)")
+    method: Method = Field(default="drm_rgf", description="primary method (drm_rgf needs reliability maps)")
+    backend: Backend = Field(default="numba", description="numba (fast) or numpy (reference)")
     join_wait_s: float = Field(
         default=0.3,
         gt=0,

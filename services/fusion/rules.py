@@ -143,6 +143,8 @@ class RateRule:
 PAPER = PaperRule()
 RATE = RateRule()
 UPDATE_RULES: dict[str, UpdateRule] = {PAPER.name: PAPER, RATE.name: RATE}
+# Every named rule besides the paper's (the evaluation's Table VI variants).
+VARIANTS: tuple[str, ...] = tuple(name for name in UPDATE_RULES if name != PAPER.name)
 
 
 def get_rule(rule: UpdateRule | str) -> UpdateRule:

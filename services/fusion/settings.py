@@ -13,6 +13,9 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
 RgfMode = Literal["weighted_gate", "weighted_only", "gate_only"]
 RgfRule = Literal["paper", "rate"]  # the names of services.fusion.rules.UPDATE_RULES
 DegradedDenominator = Literal["valid", "all"]
+# The engine's methods (engine.METHOD_TABLE composes each from a filter and an integrator) and backends.
+Method = Literal["drm_rgf", "validity_gating", "spatial_median", "temporal_rejection", "baseline_tsdf"]
+Backend = Literal["numba", "numpy"]
 
 
 class _Section(BaseModel):

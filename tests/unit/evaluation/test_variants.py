@@ -4,9 +4,15 @@ import pytest
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError
 from services.fusion.engine import CostmapEngine
-from services.fusion.rules import RATE, UPDATE_RULES
+from services.fusion.rules import RATE, UPDATE_RULES, VARIANTS
 from services.fusion.settings import FusionSettings, GridSettings, RgfSettings
-from services.fusion.variants import VARIANTS, VariantEngine
+
+
+def VariantEngine(fs: FusionSettings, k: Intrinsics, variant: str) -> CostmapEngine:
+    """The engine with a named rule besides the paper's, as the evaluation builds it."""
+    if variant not in VARIANTS:
+        raise InputError(f"unknown RGF variant {variant!r}")
+    return CostmapEngine(fs, k, "drm_rgf", rule=variant)
 
 K = Intrinsics(width=8, height=6, fx=4.0, fy=4.0, cx=4.0, cy=3.0, depth_scale=1000.0)
 
@@ -58,7 +64,7 @@ def test_variant_engine_is_the_engine_with_the_rate_rule():
     fs = FusionSettings(grid=GridSettings(size_m=6.0))
     old = VariantEngine(fs, K, "rate")
     new = CostmapEngine(fs, K, "drm_rgf", rule="rate")
-    assert old.rule is RATE and old.method == "drm_rgf" and old.variant == "rate"
+    assert old.rule is RATE and old.method == "drm_rgf"
     depth, T = _wall_frame()
     rel = np.linspace(0.0, 1.0, 48, dtype=np.float32).reshape(6, 8)
     for _ in range(8):

@@ -9,6 +9,7 @@ import pytest
 
 from glareguard.errors import InputError
 from services.fusion.engine import METHODS, CostmapEngine
+from services.fusion.filters import TemporalRejection
 
 from .helpers import TINY, level_pose, small_settings
 
@@ -34,8 +35,9 @@ def _state(eng: CostmapEngine) -> dict[str, Any]:
     out["origin"] = (eng.grid.origin_ix, eng.grid.origin_iy)
     out["accepted"] = eng.last_accepted_depth_m.copy()
     out["costs"] = eng._costs.copy()
-    out["temporal_last"] = eng._temporal.last.copy()
-    out["temporal_hist"] = eng._temporal.history.copy()
+    if isinstance(eng.filter, TemporalRejection):
+        out["temporal_last"] = eng.filter.filter.last.copy()
+        out["temporal_hist"] = eng.filter.filter.history.copy()
     out["degraded"] = (eng._degraded.smoothed, eng._degraded.degraded)
     out["frame"] = eng.frame_index
     return out

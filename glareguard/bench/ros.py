@@ -1,8 +1,10 @@
 """``glareguard bench ros``: cost of the ROS 2 side: CDR encode/decode, rmw_zenoh loopback, Foxglove.
 
 * ``encode``/``decode``: a 12 x 12 m costmap at 0.05 m (240 x 240 cells) as nav_msgs/OccupancyGrid with
-  our codec, ``rosbags``' ``serialize_cdr``/``deserialize_cdr`` and ``pycdr2`` (peers that are not
-  installed are skipped); the bytes of all encoders are compared, so the bench is also a check;
+  glareguard's API (``glareguard.ros.messages``: our dataclass -> rosbags message -> ``serialize_cdr``),
+  the hand-written codec it replaced, and ``rosbags``' ``serialize_cdr``/``deserialize_cdr`` on a
+  prebuilt message; calls interleaved, median of ``reps`` each; the bytes of all encoders are compared,
+  so the bench is also a check; ``codec_ratio`` is glareguard's time over the hand-written one's;
 * ``loopback``: RosBridge -> rmw_zenoh-rule subscriber over TCP on 127.0.0.1 (two sessions, one
   process); latency = arrival time - the attachment's source timestamp (one clock);
 * ``late_joiner``: a new subscriber session's time to its first map from the publisher cache;
@@ -39,47 +41,110 @@ def _median_ms(fn: Callable[[], object], reps: int) -> float:
     return statistics.median(times)
 
 
+def _interleaved_medians_ms(fns: dict[str, Callable[[], object]], reps: int) -> dict[str, float]:
+    """Median per function, the calls interleaved (a, b, c, a, b, c, ...) so host load drift hits all alike."""
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(reps):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append((time.perf_counter() - t0) * 1e3)
+    return {name: statistics.median(ts) for name, ts in times.items()}
+
+
 def _grid() -> m.OccupancyGrid:
     rng = np.random.default_rng(0)
     costs = rng.choice(np.array([0, 0, 0, 0, 50, 253, 254, 255], np.uint8), size=(CELLS, CELLS))
     return m.occupancy_grid_from_costmap(costs, 0.05, (-6.0, -6.0), "map", 1_700_000_000_000_000_000)
 
 
-def _codec_rows(reps: int) -> list[dict[str, Any]]:
+def _handwritten_encode(grid: m.OccupancyGrid) -> bytes:
+    """The hand-written codec glareguard used before rosbags (``glareguard.ros.cdr``), for the ratio."""
+    from glareguard.ros.cdr import CdrWriter
+
+    w = CdrWriter()
+    w.int32(grid.header.stamp.sec)
+    w.uint32(grid.header.stamp.nanosec)
+    w.string(grid.header.frame_id)
+    w.int32(grid.info.map_load_time.sec)
+    w.uint32(grid.info.map_load_time.nanosec)
+    w.float32(grid.info.resolution)
+    w.uint32(grid.info.width)
+    w.uint32(grid.info.height)
+    for v in (*grid.info.origin.position, *grid.info.origin.orientation):
+        w.float64(v)
+    w.int8_sequence(grid.data)
+    return bytes(w)
+
+
+def _handwritten_decode(payload: bytes) -> m.OccupancyGrid:
+    from glareguard.ros.cdr import CdrReader
+
+    r = CdrReader(payload)
+    header = m.Header(m.Time(r.int32(), r.uint32()), r.string())
+    info = m.MapMetaData(
+        m.Time(r.int32(), r.uint32()),
+        r.float32(),
+        r.uint32(),
+        r.uint32(),
+        m.Pose((r.float64(), r.float64(), r.float64()), (r.float64(), r.float64(), r.float64(), r.float64())),
+    )
+    return m.OccupancyGrid(header, info, r.int8_sequence().reshape(info.height, info.width))
+
+
+def _codec_rows(reps: int) -> tuple[list[dict[str, Any]], dict[str, float]]:
+    """Encode/decode of the grid: glareguard's API (on rosbags), the hand-written codec, rosbags alone."""
     grid = _grid()
     ours = m.encode_occupancy_grid(grid)
-    rows = [
-        {"part": "encode", "impl": "glareguard", "median_ms": _median_ms(lambda: m.encode_occupancy_grid(grid), reps),
-         "bytes": len(ours), "same_bytes": True},
-        {"part": "decode", "impl": "glareguard", "median_ms": _median_ms(lambda: m.decode_occupancy_grid(ours), reps),
-         "bytes": len(ours), "same_bytes": True},
-    ]  # fmt: skip
-    try:
-        from rosbags.typesys import Stores, get_typestore
-    except ImportError:
-        rows.append({"part": "encode", "impl": "rosbags", "skipped": "not installed"})
-    else:
-        ts = get_typestore(Stores.ROS2_JAZZY)
-        t = ts.types
-        stamp = t["builtin_interfaces/msg/Time"](sec=grid.header.stamp.sec, nanosec=grid.header.stamp.nanosec)
-        pose = t["geometry_msgs/msg/Pose"](
-            position=t["geometry_msgs/msg/Point"](x=-6.0, y=-6.0, z=0.0),
-            orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-        )
-        msg = t["nav_msgs/msg/OccupancyGrid"](
-            header=t["std_msgs/msg/Header"](stamp=stamp, frame_id="map"),
-            info=t["nav_msgs/msg/MapMetaData"](
-                map_load_time=stamp, resolution=grid.info.resolution, width=CELLS, height=CELLS, origin=pose
+    ts = m.typestore()
+    t = ts.types
+    stamp = t["builtin_interfaces/msg/Time"](sec=grid.header.stamp.sec, nanosec=grid.header.stamp.nanosec)
+    msg = t["nav_msgs/msg/OccupancyGrid"](
+        header=t["std_msgs/msg/Header"](stamp=stamp, frame_id="map"),
+        info=t["nav_msgs/msg/MapMetaData"](
+            map_load_time=stamp,
+            resolution=grid.info.resolution,
+            width=CELLS,
+            height=CELLS,
+            origin=t["geometry_msgs/msg/Pose"](
+                position=t["geometry_msgs/msg/Point"](x=-6.0, y=-6.0, z=0.0),
+                orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
             ),
-            data=grid.data.reshape(-1),
-        )
-        name = "nav_msgs/msg/OccupancyGrid"
-        theirs = bytes(ts.serialize_cdr(msg, name))
-        rows.append({"part": "encode", "impl": "rosbags", "median_ms": _median_ms(lambda: ts.serialize_cdr(msg, name), reps),
-                     "bytes": len(theirs), "same_bytes": theirs == ours})  # fmt: skip
-        rows.append({"part": "decode", "impl": "rosbags", "median_ms": _median_ms(lambda: ts.deserialize_cdr(ours, name), reps),
-                     "bytes": len(ours), "same_bytes": True})  # fmt: skip
-    return rows
+        ),
+        data=grid.data.reshape(-1),
+    )
+    name = "nav_msgs/msg/OccupancyGrid"
+    same = {
+        "glareguard": True,
+        "handwritten": _handwritten_encode(grid) == ours,
+        "rosbags": bytes(ts.serialize_cdr(msg, name, little_endian=True)) == ours,
+    }
+    enc = _interleaved_medians_ms(
+        {
+            "glareguard": lambda: m.encode_occupancy_grid(grid),
+            "handwritten": lambda: _handwritten_encode(grid),
+            "rosbags": lambda: bytes(ts.serialize_cdr(msg, name, little_endian=True)),
+        },
+        reps,
+    )
+    dec = _interleaved_medians_ms(
+        {
+            "glareguard": lambda: m.decode_occupancy_grid(ours),
+            "handwritten": lambda: _handwritten_decode(ours),
+            "rosbags": lambda: ts.deserialize_cdr(ours, name),
+        },
+        reps,
+    )
+    rows = [
+        {"part": part, "impl": impl, "median_ms": medians[impl], "bytes": len(ours), "same_bytes": same[impl]}
+        for part, medians in (("encode", enc), ("decode", dec))
+        for impl in medians
+    ]
+    ratios = {
+        "encode_glareguard_over_handwritten": enc["glareguard"] / enc["handwritten"],
+        "decode_glareguard_over_handwritten": dec["glareguard"] / dec["handwritten"],
+    }
+    return rows, ratios
 
 
 def _free_port() -> int:
@@ -146,7 +211,7 @@ def _foxglove(reps: int) -> dict[str, Any]:
 
 def run_ros_bench(out: Path, reps: int, n_maps: int, rate_hz: float, console: Console) -> dict[str, Any]:
     with console.status("CDR codecs..."):
-        codec_rows = _codec_rows(reps)
+        codec_rows, codec_ratios = _codec_rows(reps)
     with console.status(f"rmw_zenoh loopback: {n_maps} maps at {rate_hz:g} Hz..."):
         loop = _loopback(n_maps, rate_hz)
     with console.status("Foxglove..."):
@@ -161,6 +226,7 @@ def run_ros_bench(out: Path, reps: int, n_maps: int, rate_hz: float, console: Co
             "processor": platform.processor() or platform.machine(),
         },
         "codec": codec_rows,
+        "codec_ratio": codec_ratios,
         "loopback": loop,
         "foxglove": fox,
     }
@@ -170,6 +236,8 @@ def run_ros_bench(out: Path, reps: int, n_maps: int, rate_hz: float, console: Co
     for r in codec_rows:
         value = r.get("skipped") or f"{r['median_ms']:.3f} ms ({r['bytes']} B, same bytes: {r['same_bytes']})"
         table.add_row(r["part"], r["impl"], value)
+    for k, v in codec_ratios.items():
+        table.add_row("codec", k, f"{v:.2f}")
     for k, v in loop.items():
         table.add_row("loopback", k, f"{v:.3f}" if isinstance(v, float) else str(v))
     for k, v in fox.items():

@@ -31,7 +31,6 @@ from glareguard.errors import SchemaError, TransportError
 from glareguard.ros import messages as msgs
 from glareguard.ros import rmw_zenoh as rz
 from glareguard.ros.settings import RosSettings
-from glareguard.ros.typehash import type_hash
 
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 SPEED_LIMIT = "nav2_msgs/msg/SpeedLimit"
@@ -70,7 +69,7 @@ def open_session(config: zenoh.Config) -> zenoh.Session:
 
 def type_hash_for(ros_type: str, distro: str) -> str:
     """The key's hash part: RIHS01 from the definitions, or Humble's literal placeholder."""
-    return rz.HUMBLE_TYPE_HASH if distro == "humble" else type_hash(ros_type)
+    return rz.HUMBLE_TYPE_HASH if distro == "humble" else msgs.type_hash(ros_type)
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""The ROS 2 messages glareguard publishes, as plain dataclasses with CDR encode/decode.
+"""The ROS 2 messages glareguard publishes, as plain dataclasses; CDR and RIHS01 hashes come from rosbags.
 
 ``nav_msgs/msg/OccupancyGrid`` carries the costmap and ``nav2_msgs/msg/SpeedLimit`` the slow-down.
 Field order and types follow the ``.msg`` files of Jazzy (identical in Humble for these types):
@@ -9,20 +9,40 @@ Field order and types follow the ``.msg`` files of Jazzy (identical in Humble fo
 - ``nav_msgs/MapMetaData``: Time map_load_time, float32 resolution, uint32 width, uint32 height, Pose origin
 - ``nav_msgs/OccupancyGrid``: Header header, MapMetaData info, int8[] data
 - ``nav2_msgs/SpeedLimit``: Header header, bool percentage, float64 speed_limit
+
+The bytes are plain CDR as ROS 2 middlewares put them on the wire: encapsulation header ``00 01 00 00``
+(little-endian), primitives aligned to their size from the end of that header, strings as a uint32
+length counting the NUL. Encoding and decoding go through ``rosbags``' CDR serialiser with its Jazzy
+type store (``typestore()``; nav2_msgs, which rosbags does not ship, registered from its ``.msg``
+text), and ``type_hash`` is rosbags' REP-2011 hasher on the same store. They replaced a hand-written
+codec and hasher after byte-for-byte comparison on every message type sent; rosbags was not slower
+on the 240 x 240 grid (ratio in ``docs/bench/ros-cdr.json``). rosbags is the ``ros`` extra: without
+it, ``typestore()`` raises a ``ConfigError`` naming the extra.
 """
 
 from __future__ import annotations
 
+import functools
+import struct
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from glareguard.errors import InputError, SchemaError
-from glareguard.ros.cdr import CdrReader, CdrWriter
+from glareguard.errors import ConfigError, InputError, SchemaError
 from schemas.costcodes import OCCUPANCY_GRID_TABLE
 
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
+
 NS_PER_S = 1_000_000_000
+OCCUPANCY_GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
+SPEED_LIMIT_TYPE = "nav2_msgs/msg/SpeedLimit"
+HEADER_TYPE = "std_msgs/msg/Header"
+
+# nav2_msgs/msg/SpeedLimit.msg (the same text from Humble to Rolling, comments left out).
+SPEED_LIMIT_MSG = "std_msgs/Header header\nbool percentage\nfloat64 speed_limit\n"
 
 
 @dataclass(frozen=True)
@@ -109,96 +129,158 @@ class SpeedLimit:
     speed_limit: float = 0.0
 
 
+# --- rosbags type store -------------------------------------------------------------------------
+
+
+@functools.cache
+def typestore() -> Typestore:
+    """rosbags' ROS 2 Jazzy type store with nav2_msgs/SpeedLimit registered (built once per process)."""
+    try:
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    except ImportError as exc:
+        raise ConfigError(
+            f"ROS 2 messages need the 'ros' extra (rosbags is missing: {exc}): pip install 'glareguard[ros]'"
+        ) from exc
+    store = get_typestore(Stores.ROS2_JAZZY)
+    if SPEED_LIMIT_TYPE not in store.types:
+        store.register(get_types_from_msg(SPEED_LIMIT_MSG, SPEED_LIMIT_TYPE))
+    return store
+
+
+def type_hash(type_name: str) -> str:
+    """``RIHS01_<sha256 hex>`` (REP-2011) of ``type_name``, e.g. ``type_hash("nav_msgs/msg/OccupancyGrid")``.
+
+    rmw_zenoh puts it into every data key and liveliness token; a subscriber whose hash differs does
+    not match the key, so a wrong hash means Nav2 silently never sees the map.
+    """
+    store = typestore()
+    if type_name not in store.fielddefs:
+        raise SchemaError(f"no message definition for {type_name!r}")
+    return store.hash_rihs01(type_name)
+
+
 # --- encoding ---------------------------------------------------------------------------------
 
 
-def _write_time(w: CdrWriter, t: Time) -> None:
-    w.int32(t.sec)
-    w.uint32(t.nanosec)
+def _check_string(value: str) -> None:
+    if "\x00" in value:
+        raise SchemaError("a CDR string cannot hold a NUL character")
 
 
-def _write_header(w: CdrWriter, h: Header) -> None:
-    _write_time(w, h.stamp)
-    w.string(h.frame_id)
+def _time(t: Time) -> Any:
+    return typestore().types["builtin_interfaces/msg/Time"](sec=t.sec, nanosec=t.nanosec)
 
 
-def _write_pose(w: CdrWriter, p: Pose) -> None:
-    for v in p.position:
-        w.float64(v)
-    for v in p.orientation:
-        w.float64(v)
+def _header(h: Header) -> Any:
+    _check_string(h.frame_id)
+    return typestore().types[HEADER_TYPE](stamp=_time(h.stamp), frame_id=h.frame_id)
+
+
+def _serialize(message: Any, type_name: str) -> bytes:
+    try:
+        return bytes(typestore().serialize_cdr(message, type_name, little_endian=True))
+    except (struct.error, OverflowError) as exc:
+        raise SchemaError(f"a value of {type_name} does not fit its CDR type: {exc}") from exc
 
 
 def encode_header(header: Header) -> bytes:
     """CDR bytes (with encapsulation header) of a ``std_msgs/Header``."""
-    w = CdrWriter()
-    _write_header(w, header)
-    return bytes(w)
+    return _serialize(_header(header), HEADER_TYPE)
 
 
 def encode_occupancy_grid(msg: OccupancyGrid) -> bytes:
     """CDR bytes (with encapsulation header) of a ``nav_msgs/OccupancyGrid``."""
-    w = CdrWriter()
-    _write_header(w, msg.header)
-    _write_time(w, msg.info.map_load_time)
-    w.float32(msg.info.resolution)
-    w.uint32(msg.info.width)
-    w.uint32(msg.info.height)
-    _write_pose(w, msg.info.origin)
-    w.int8_sequence(msg.data)
-    return bytes(w)
+    t = typestore().types
+    info, (px, py, pz), (qx, qy, qz, qw) = msg.info, msg.info.origin.position, msg.info.origin.orientation
+    grid = t[OCCUPANCY_GRID_TYPE](
+        header=_header(msg.header),
+        info=t["nav_msgs/msg/MapMetaData"](
+            map_load_time=_time(info.map_load_time),
+            resolution=info.resolution,
+            width=info.width,
+            height=info.height,
+            origin=t["geometry_msgs/msg/Pose"](
+                position=t["geometry_msgs/msg/Point"](x=px, y=py, z=pz),
+                orientation=t["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+            ),
+        ),
+        data=np.ascontiguousarray(msg.data, dtype=np.int8).reshape(-1),
+    )
+    return _serialize(grid, OCCUPANCY_GRID_TYPE)
 
 
 def encode_speed_limit(msg: SpeedLimit) -> bytes:
     """CDR bytes (with encapsulation header) of a ``nav2_msgs/SpeedLimit``."""
-    w = CdrWriter()
-    _write_header(w, msg.header)
-    w.boolean(msg.percentage)
-    w.float64(msg.speed_limit)
-    return bytes(w)
+    limit = typestore().types[SPEED_LIMIT_TYPE](
+        header=_header(msg.header), percentage=msg.percentage, speed_limit=msg.speed_limit
+    )
+    return _serialize(limit, SPEED_LIMIT_TYPE)
 
 
 # --- decoding ---------------------------------------------------------------------------------
 
 
-def _read_time(r: CdrReader) -> Time:
-    return Time(sec=r.int32(), nanosec=r.uint32())
+def _deserialize(payload: bytes | bytearray | memoryview, type_name: str) -> Any:
+    """rosbags' CDR deserialiser (either endianness); every malformed payload raises ``SchemaError``."""
+    store = typestore()
+    raw = memoryview(payload)
+    if len(raw) < 4 or bytes(raw[:2]) not in (b"\x00\x00", b"\x00\x01"):
+        kind = bytes(raw[:2]).hex() if len(raw) >= 2 else f"of {len(raw)} bytes"
+        raise SchemaError(
+            f"unsupported CDR encapsulation {kind} (expected plain CDR 0000 or 0001; XCDR2 is not read)"
+        )
+    try:
+        return store.deserialize_cdr(raw, type_name)
+    except Exception as exc:  # rosbags' SerdeError, and anything its generated code lets through
+        raise SchemaError(
+            f"{type_name} CDR payload of {len(raw)} bytes is truncated or malformed: {exc}"
+        ) from exc
 
 
-def _read_header(r: CdrReader) -> Header:
-    return Header(stamp=_read_time(r), frame_id=r.string())
+def _from_time(t: Any) -> Time:
+    return Time(sec=int(t.sec), nanosec=int(t.nanosec))
 
 
-def _read_pose(r: CdrReader) -> Pose:
-    pos = (r.float64(), r.float64(), r.float64())
-    ori = (r.float64(), r.float64(), r.float64(), r.float64())
-    return Pose(position=pos, orientation=ori)
+def _from_header(h: Any) -> Header:
+    return Header(stamp=_from_time(h.stamp), frame_id=str(h.frame_id))
 
 
 def decode_header(payload: bytes) -> Header:
-    return _read_header(CdrReader(payload))
+    return _from_header(_deserialize(payload, HEADER_TYPE))
 
 
 def decode_occupancy_grid(payload: bytes) -> OccupancyGrid:
     """Inverse of :func:`encode_occupancy_grid`; a malformed payload raises ``SchemaError``."""
-    r = CdrReader(payload)
-    header = _read_header(r)
+    msg = _deserialize(payload, OCCUPANCY_GRID_TYPE)
+    i, o = msg.info, msg.info.origin
     info = MapMetaData(
-        map_load_time=_read_time(r),
-        resolution=r.float32(),
-        width=r.uint32(),
-        height=r.uint32(),
-        origin=_read_pose(r),
+        map_load_time=_from_time(i.map_load_time),
+        resolution=float(i.resolution),
+        width=int(i.width),
+        height=int(i.height),
+        origin=Pose(
+            position=(float(o.position.x), float(o.position.y), float(o.position.z)),
+            orientation=(
+                float(o.orientation.x),
+                float(o.orientation.y),
+                float(o.orientation.z),
+                float(o.orientation.w),
+            ),
+        ),
     )
-    flat = r.int8_sequence()
+    flat = np.array(msg.data, dtype=np.int8)  # a copy: rosbags' array is a view of the payload
     if flat.size != info.width * info.height:
         raise SchemaError(f"OccupancyGrid data has {flat.size} cells, info says {info.width} x {info.height}")
-    return OccupancyGrid(header=header, info=info, data=flat.reshape(info.height, info.width))
+    return OccupancyGrid(
+        header=_from_header(msg.header), info=info, data=flat.reshape(info.height, info.width)
+    )
 
 
 def decode_speed_limit(payload: bytes) -> SpeedLimit:
-    r = CdrReader(payload)
-    return SpeedLimit(header=_read_header(r), percentage=r.boolean(), speed_limit=r.float64())
+    msg = _deserialize(payload, SPEED_LIMIT_TYPE)
+    return SpeedLimit(
+        header=_from_header(msg.header), percentage=bool(msg.percentage), speed_limit=float(msg.speed_limit)
+    )
 
 
 # --- costmap conversion ----------------------------------------------------------------------

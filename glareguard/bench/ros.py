@@ -1,10 +1,11 @@
 """``glareguard bench ros``: cost of the ROS 2 side: CDR encode/decode, rmw_zenoh loopback, Foxglove.
 
 * ``encode``/``decode``: a 12 x 12 m costmap at 0.05 m (240 x 240 cells) as nav_msgs/OccupancyGrid with
-  glareguard's API (``glareguard.ros.messages``: our dataclass -> rosbags message -> ``serialize_cdr``),
-  the hand-written codec it replaced, and ``rosbags``' ``serialize_cdr``/``deserialize_cdr`` on a
-  prebuilt message; calls interleaved, median of ``reps`` each; the bytes of all encoders are compared,
-  so the bench is also a check; ``codec_ratio`` is glareguard's time over the hand-written one's;
+  glareguard's API (``glareguard.ros.messages``: our dataclass -> rosbags message -> ``serialize_cdr``)
+  and ``rosbags``' ``serialize_cdr``/``deserialize_cdr`` on a prebuilt message; calls interleaved,
+  median of ``reps`` each; the bytes are compared, so the bench is also a check; ``codec_ratio`` is
+  glareguard's time over rosbags' alone (the conversion's share). The hand-written codec that
+  rosbags replaced was timed in the same way before it went: ``docs/bench/ros.json``;
 * ``loopback``: RosBridge -> rmw_zenoh-rule subscriber over TCP on 127.0.0.1 (two sessions, one
   process); latency = arrival time - the attachment's source timestamp (one clock);
 * ``late_joiner``: a new subscriber session's time to its first map from the publisher cache;
@@ -58,42 +59,8 @@ def _grid() -> m.OccupancyGrid:
     return m.occupancy_grid_from_costmap(costs, 0.05, (-6.0, -6.0), "map", 1_700_000_000_000_000_000)
 
 
-def _handwritten_encode(grid: m.OccupancyGrid) -> bytes:
-    """The hand-written codec glareguard used before rosbags (``glareguard.ros.cdr``), for the ratio."""
-    from glareguard.ros.cdr import CdrWriter
-
-    w = CdrWriter()
-    w.int32(grid.header.stamp.sec)
-    w.uint32(grid.header.stamp.nanosec)
-    w.string(grid.header.frame_id)
-    w.int32(grid.info.map_load_time.sec)
-    w.uint32(grid.info.map_load_time.nanosec)
-    w.float32(grid.info.resolution)
-    w.uint32(grid.info.width)
-    w.uint32(grid.info.height)
-    for v in (*grid.info.origin.position, *grid.info.origin.orientation):
-        w.float64(v)
-    w.int8_sequence(grid.data)
-    return bytes(w)
-
-
-def _handwritten_decode(payload: bytes) -> m.OccupancyGrid:
-    from glareguard.ros.cdr import CdrReader
-
-    r = CdrReader(payload)
-    header = m.Header(m.Time(r.int32(), r.uint32()), r.string())
-    info = m.MapMetaData(
-        m.Time(r.int32(), r.uint32()),
-        r.float32(),
-        r.uint32(),
-        r.uint32(),
-        m.Pose((r.float64(), r.float64(), r.float64()), (r.float64(), r.float64(), r.float64(), r.float64())),
-    )
-    return m.OccupancyGrid(header, info, r.int8_sequence().reshape(info.height, info.width))
-
-
 def _codec_rows(reps: int) -> tuple[list[dict[str, Any]], dict[str, float]]:
-    """Encode/decode of the grid: glareguard's API (on rosbags), the hand-written codec, rosbags alone."""
+    """Encode/decode of the grid: glareguard's API (our dataclasses on rosbags) and rosbags alone."""
     grid = _grid()
     ours = m.encode_occupancy_grid(grid)
     ts = m.typestore()
@@ -116,13 +83,11 @@ def _codec_rows(reps: int) -> tuple[list[dict[str, Any]], dict[str, float]]:
     name = "nav_msgs/msg/OccupancyGrid"
     same = {
         "glareguard": True,
-        "handwritten": _handwritten_encode(grid) == ours,
         "rosbags": bytes(ts.serialize_cdr(msg, name, little_endian=True)) == ours,
     }
     enc = _interleaved_medians_ms(
         {
             "glareguard": lambda: m.encode_occupancy_grid(grid),
-            "handwritten": lambda: _handwritten_encode(grid),
             "rosbags": lambda: bytes(ts.serialize_cdr(msg, name, little_endian=True)),
         },
         reps,
@@ -130,7 +95,6 @@ def _codec_rows(reps: int) -> tuple[list[dict[str, Any]], dict[str, float]]:
     dec = _interleaved_medians_ms(
         {
             "glareguard": lambda: m.decode_occupancy_grid(ours),
-            "handwritten": lambda: _handwritten_decode(ours),
             "rosbags": lambda: ts.deserialize_cdr(ours, name),
         },
         reps,
@@ -140,9 +104,9 @@ def _codec_rows(reps: int) -> tuple[list[dict[str, Any]], dict[str, float]]:
         for part, medians in (("encode", enc), ("decode", dec))
         for impl in medians
     ]
-    ratios = {
-        "encode_glareguard_over_handwritten": enc["glareguard"] / enc["handwritten"],
-        "decode_glareguard_over_handwritten": dec["glareguard"] / dec["handwritten"],
+    ratios = {  # what the dataclass <-> rosbags message conversion costs on top of rosbags' serialiser
+        "encode_glareguard_over_rosbags": enc["glareguard"] / enc["rosbags"],
+        "decode_glareguard_over_rosbags": dec["glareguard"] / dec["rosbags"],
     }
     return rows, ratios
 

@@ -95,6 +95,7 @@ class RosBridge:
         session: zenoh.Session | None = None,
         clock_ns: Callable[[], int] = time.time_ns,
     ) -> None:
+        msgs.typestore()  # rosbags (the 'ros' extra) encodes the messages: fail before opening anything
         self._settings = settings
         self._clock_ns = clock_ns
         self._own_session = session is None
@@ -241,6 +242,7 @@ class RmwTopicChecker(Generic[T]):
         attachment_format: rz.AttachmentFormat = rz.AttachmentFormat.JAZZY,
         transient_local: bool = True,
     ) -> None:
+        msgs.typestore()  # the decoders need rosbags (the 'ros' extra), also where the key has no hash
         self.key = rz.topic_key(domain_id, topic, ros_type, type_hash_for(ros_type, distro))
         self._decode = decode
         self._format = attachment_format

@@ -16,7 +16,7 @@ length counting the NUL. Encoding and decoding go through ``rosbags``' CDR seria
 type store (``typestore()``; nav2_msgs, which rosbags does not ship, registered from its ``.msg``
 text), and ``type_hash`` is rosbags' REP-2011 hasher on the same store. They replaced a hand-written
 codec and hasher after byte-for-byte comparison on every message type sent; rosbags was not slower
-on the 240 x 240 grid (ratio in ``docs/bench/ros-cdr.json``). rosbags is the ``ros`` extra: without
+on the 240 x 240 grid (ratio in ``docs/bench/ros.json``). rosbags is the ``ros`` extra: without
 it, ``typestore()`` raises a ``ConfigError`` naming the extra.
 """
 

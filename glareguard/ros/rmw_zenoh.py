@@ -5,7 +5,7 @@ What a Zenoh peer must put on the network for rmw_zenoh_cpp nodes (Nav2) to rece
 - data key ``<domain>/<topic without leading and trailing '/'>/<dds type>/<type hash>``, e.g.
   ``0/costmap/nav_msgs::msg::dds_::OccupancyGrid_/RIHS01_8d34...cfc7``; Humble has no type hashes
   and writes the literal ``TypeHashNotSupported`` there;
-- payload: CDR with its 4-byte encapsulation header (see ``glareguard.ros.cdr``);
+- payload: CDR with its 4-byte encapsulation header (see ``glareguard.ros.messages``);
 - an attachment on every sample, or rmw_zenoh drops it. Two layouts exist (``AttachmentFormat``);
 - liveliness tokens ``@ros2_lv/<domain>/<zid>/<nid>/<id>/<NN|MP|MS>/<enclave>/<namespace>/<node>``
   (+ ``/<topic>/<type>/<hash>/<qos>`` for publishers and subscriptions), every '/' inside a name

@@ -14,7 +14,6 @@ from pycdr2.types import float32, float64, int8, int32, sequence, uint32
 
 from glareguard.errors import InputError, SchemaError
 from glareguard.ros import messages as m
-from glareguard.ros.cdr import CdrReader
 
 
 @dataclass
@@ -178,7 +177,7 @@ def test_bad_payloads() -> None:
     with pytest.raises(SchemaError, match="encapsulation"):
         m.decode_occupancy_grid(b"\x00\x07\x00\x00" + raw[4:])
     with pytest.raises(SchemaError):
-        CdrReader(b"\x00")
+        m.decode_header(b"\x00")
     with pytest.raises(InputError):
         m.OccupancyGrid(m.Header(), m.MapMetaData(width=2, height=2), np.zeros((2, 3), np.int8))
     with pytest.raises(InputError):
@@ -195,7 +194,7 @@ def test_big_endian_payload_is_read() -> None:
 
 
 def test_rosbags_serialises_the_same_bytes() -> None:
-    """A third implementation (rosbags' CDR serialiser, with its Jazzy type store) agrees byte for byte."""
+    """rosbags' messages built by hand (a fresh Jazzy store) serialise to what our dataclasses encode to."""
     from rosbags.typesys import Stores, get_typestore
 
     ours = m.occupancy_grid_from_costmap(
@@ -234,8 +233,3 @@ def test_rosbags_serialises_the_same_bytes() -> None:
         "nav2_msgs/msg/SpeedLimit",
     )
     assert bytes(raw) == m.encode_speed_limit(m.SpeedLimit(m.Header(m.Time(3, 4), "b"), True, 30.0))
-    # rosbags' own REP-2011 hasher agrees too.
-    from glareguard.ros.typehash import type_hash
-
-    assert ts.hash_rihs01("nav2_msgs/msg/SpeedLimit") == type_hash("nav2_msgs/msg/SpeedLimit")
-    assert ts.hash_rihs01("nav_msgs/msg/OccupancyGrid") == type_hash("nav_msgs/msg/OccupancyGrid")

@@ -1,4 +1,4 @@
-"""RIHS01 type hashes: ours (REP-2011 from the definitions) against ros2-pyterfaces and a known value."""
+"""RIHS01 type hashes (rosbags' REP-2011 hasher via glareguard.ros.messages) against ros2-pyterfaces and a known value."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from ros2_pyterfaces.core.nav_msgs.msg import MapMetaData, OccupancyGrid
 from ros2_pyterfaces.core.std_msgs.msg import Header
 
 from glareguard.errors import SchemaError
-from glareguard.ros.typehash import MESSAGE_DEFINITIONS, FieldDef, type_description, type_hash
+from glareguard.ros.messages import type_hash
 
 # The hash rmw_zenoh puts into the OccupancyGrid data key (docs/design.md section 5, seen on a Jazzy network).
 KNOWN_OCCUPANCY_GRID = "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7"
@@ -42,33 +42,6 @@ def test_occupancy_grid_matches_known_hash() -> None:
 )
 def test_matches_ros2_pyterfaces(name: str, schema: dict[str, object]) -> None:
     assert type_hash(name) == hash_rihs01(schema)  # type: ignore[arg-type]
-
-
-def test_references_are_transitive_sorted_and_unique() -> None:
-    desc = type_description("nav_msgs/msg/OccupancyGrid")
-    names = [d["type_name"] for d in desc["referenced_type_descriptions"]]
-    assert names == [
-        "builtin_interfaces/msg/Time",
-        "geometry_msgs/msg/Point",
-        "geometry_msgs/msg/Pose",
-        "geometry_msgs/msg/Quaternion",
-        "nav_msgs/msg/MapMetaData",
-        "std_msgs/msg/Header",
-    ]
-    data = desc["type_description"]["fields"][2]
-    assert data == {
-        "name": "data",
-        "type": {"type_id": 2 + 144, "capacity": 0, "string_capacity": 0, "nested_type_name": ""},
-    }
-
-
-def test_a_changed_definition_changes_the_hash() -> None:
-    defs = dict(MESSAGE_DEFINITIONS)
-    defs["nav2_msgs/msg/SpeedLimit"] = (
-        FieldDef("header", "std_msgs/msg/Header"),
-        FieldDef("speed_limit", "float64"),
-    )
-    assert type_hash("nav2_msgs/msg/SpeedLimit", defs) != type_hash("nav2_msgs/msg/SpeedLimit")
 
 
 def test_unknown_type() -> None:

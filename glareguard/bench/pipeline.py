@@ -220,9 +220,11 @@ def run_pipeline_bench(
 ) -> dict[str, Any]:
     from glareguard.bus import BusSettings
     from glareguard.bus.zenoh_transport import ZenohTransport
+    from glareguard.extras import require
     from glareguard.launch.supervisor import Supervisor, UpOptions
     from schemas import keys
 
+    require("bench", what="the pipeline bench (CPU shares)")
     router = router or f"tcp/127.0.0.1:{_free_port()}"
     opts = UpOptions(
         robot_id="bench",

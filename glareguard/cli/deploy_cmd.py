@@ -63,6 +63,9 @@ def certs_cmd(
     show: Annotated[Path | None, typer.Option(help="print a certificate's subject, SANs and expiry")] = None,
 ) -> None:
     """Make a development CA (once) and host certificates for Zenoh TLS/mTLS."""
+    from glareguard.extras import require
+
+    require("deploy", "cryptography")
     from glareguard.deploy.certs import HostSpec, describe, make_dev_pki
 
     if show is not None:
@@ -93,6 +96,9 @@ def init_cmd(
 ) -> None:
     """Make certificates, passwords and every router/client zenoh config of a robot + edge deployment,
     and the edge monitor's robot list (edge-monitor.env: one monitor for every robot)."""
+    from glareguard.extras import require
+
+    require("deploy", "cryptography")
     from glareguard.deploy.certs import HostSpec, make_dev_pki
     from glareguard.deploy.edge_monitor import write_monitor_env
     from glareguard.deploy.zenoh_config import DeploymentPlan, EdgeHost, RobotHost, host_specs, render_all
@@ -283,6 +289,10 @@ def bench_fleet_cmd(
     """N robot hosts + an edge host (network namespaces, TLS): per-robot latency, bytes/s, edge CPU."""
     import tempfile
 
+    from glareguard.extras import require
+
+    require("deploy")  # certificates (cryptography) and edge CPU (psutil)
+
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     from glareguard.deploy.fleet import (
@@ -343,6 +353,10 @@ def soak_cmd(
 ) -> None:
     """Robot + edge namespaces over TLS with the real services for DURATION: seq gaps, RSS growth, latency."""
     import tempfile
+
+    from glareguard.extras import require
+
+    require("deploy")  # certificates (cryptography) and RSS (psutil)
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 

@@ -25,15 +25,10 @@ ros_app = typer.Typer(
 )
 
 
-def _need(module: str) -> None:
-    import importlib.util
+def _need(*modules: str) -> None:
+    from glareguard.extras import require
 
-    from glareguard.errors import ConfigError
-
-    if importlib.util.find_spec(module) is None:
-        raise ConfigError(
-            f"this command needs the 'ros' extra ({module} is missing): pip install 'glareguard[ros]'"
-        )
+    require("ros", *modules)
 
 
 def _stop_event(duration_s: float | None) -> threading.Event:
@@ -69,7 +64,7 @@ def import_cmd(
     ] = 0.1,
 ) -> None:
     """Convert a rosbag2 / MCAP bag (depth 16UC1 or 32FC1, colour, CameraInfo, TF) to a TUM recording."""
-    _need("rosbags")
+    _need("rosbags", "mcap")
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from glareguard.interop.bags import import_bag
@@ -179,6 +174,8 @@ def bridge_cmd(
         and config is not None
     ):
         settings.bus.config_file = (config.parent / settings.bus.config_file).resolve()
+    if settings.ros.enabled:
+        _need("rosbags")
     if settings.foxglove.enabled or settings.record is not None:
         _need("foxglove")
     stop = _stop_event(duration_s)
@@ -235,6 +232,7 @@ def echo_cmd(
     timeout_s: Annotated[float, typer.Option()] = 10.0,
 ) -> None:
     """Receive a topic with rmw_zenoh's rules (exact key, attachment required) and summarise it."""
+    _need("rosbags")
     import numpy as np
 
     from glareguard.errors import TransportError
@@ -276,6 +274,7 @@ def bench_ros_cmd(
     rate: Annotated[float, typer.Option(help="loopback publish rate (Hz)")] = 20.0,
 ) -> None:
     """OccupancyGrid CDR encode/decode vs rosbags, rmw_zenoh loopback latency, late joiner, Foxglove logging."""
+    _need("rosbags")
     from glareguard.bench.ros import run_ros_bench
 
     run_ros_bench(out, reps, maps, rate, console)

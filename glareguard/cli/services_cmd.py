@@ -99,6 +99,14 @@ def up_cmd(
         {"sim.scene": "--scene", "sim.glare": "--glare", "rate_hz": "--rate"}
     )
     origins.setdefault("monitor", {}).update({"host": "--monitor-host", "port": "--monitor-port"})
+    from glareguard.extras import require
+
+    if ros:
+        require("ros", "rosbags", what="up --ros")
+    if foxglove:
+        require("ros", "foxglove", what="up --foxglove")
+    if source is not None and source.exists() and not (source / "depth.txt").is_file():
+        require("ros", "rosbags", "mcap", what="up --source with a bag or MCAP file")
     services: tuple[str, ...] = START_ORDER
     if foxglove or ros:
         services = (*START_ORDER, "ros")
@@ -280,6 +288,9 @@ def bench_pipeline_cmd(
     ] = None,
 ) -> None:
     """All services on this host: end-to-end latency, drops and CPU share at RATE, then the highest sustained rate."""
+    from glareguard.extras import require
+
+    require("bench")
     from glareguard.bench.pipeline import run_pipeline_bench
 
     rates = [float(r) for r in ramp.split(",") if r.strip()]

@@ -225,7 +225,9 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         from rich.console import Console
 
         from glareguard.errors import InputError
+        from glareguard.extras import require
 
+        require("plots")
         if seed < 0 or index < 0:
             raise InputError("--seed and --index must be >= 0")
         prepare_out_dir(out)

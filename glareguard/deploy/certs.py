@@ -8,6 +8,9 @@ Zenoh's ACL ``cert_common_names`` match, so the CN is the host name.
 
 These are development credentials: ECDSA P-256 keys written with mode 0600, a CA valid for
 ``days`` days. A production fleet should use its own PKI; the file layout is the same.
+
+cryptography is the ``deploy`` extra; importing this module without it raises a ``ConfigError`` that
+names the extra.
 """
 
 from __future__ import annotations
@@ -19,12 +22,15 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from cryptography import x509
-from cryptography.hazmat.primitives import hashes, serialization
-from cryptography.hazmat.primitives.asymmetric import ec
-from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
-
 from glareguard.errors import ConfigError, InputError
+from glareguard.extras import require
+
+require("deploy", "cryptography", what="certificates (glareguard.deploy.certs)")
+
+from cryptography import x509  # noqa: E402  (after the check, so a missing extra reads as one line)
+from cryptography.hazmat.primitives import hashes, serialization  # noqa: E402
+from cryptography.hazmat.primitives.asymmetric import ec  # noqa: E402
+from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID  # noqa: E402
 
 CA_CERT = "ca.pem"
 CA_KEY = "ca.key"

@@ -32,6 +32,7 @@ from glareguard.bus.transport import Transport
 from glareguard.deploy.netns import Fleet, Proc
 from glareguard.deploy.watch import read_stats
 from glareguard.errors import ServiceError
+from glareguard.extras import require
 from schemas.encoding import ENCODINGS, Encoding
 
 FRAMES_FILE = "costmap-frames.npz"
@@ -172,6 +173,7 @@ def run_fleet_size(
     n: int, work: Path, frames_file: Path, opts: FleetOptions, progress: Callable[[str], None]
 ) -> dict[str, Any]:
     """One robot count: set up the namespaces, measure each encoding, tear everything down."""
+    require("deploy", what="the fleet bench")  # certificates (cryptography), edge CPU (psutil)
     from glareguard.deploy.certs import HostSpec, make_dev_pki
     from glareguard.deploy.zenoh_config import DeploymentPlan, EdgeHost, RobotHost, host_specs, render_all
 

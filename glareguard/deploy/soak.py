@@ -30,6 +30,7 @@ from typing import Any
 
 from glareguard.deploy.harness import HarnessOptions, MultiHost, wait_until
 from glareguard.deploy.netns import HostPair
+from glareguard.extras import require
 
 SERVICES = ("robot-router", "source", "reliability", "fusion", "edge-router", "monitor")
 
@@ -60,6 +61,7 @@ def _rss(h: MultiHost) -> dict[str, int]:
 
 def run_soak(work: Path, opts: SoakOptions, progress: Callable[[float, str], None]) -> dict[str, Any]:
     """Run the soak in ``work`` (configs, logs, stats); returns the report."""
+    require("deploy", what="the soak")  # certificates (cryptography), RSS (psutil)
     load_before = _load()
     sets: dict[str, list[str]] = {"fusion": ["reliability_timeout_s=1.0"]}
     if opts.model is not None:

@@ -21,6 +21,7 @@ from glareguard.evaluation.report import render
 from glareguard.evaluation.runner import run_specs
 from glareguard.evaluation.runtime import measure_runtime
 from glareguard.evaluation.tables import build_tables, goal_checks, honesty_checks
+from glareguard.extras import require
 
 PROTOCOL = (
     "Closed loop at 5 Hz: each step renders the D435 frame at the robot's pose (glareguard.sim), runs "
@@ -90,6 +91,7 @@ def run_evaluation(
     """
     from services.reliability.estimator import ReliabilityEstimator
 
+    require("plots", what="glareguard eval --profile (report.md's figures)")  # before hours of trials
     t0 = time.perf_counter()
     model_path = resolve_model(model)
     est = ReliabilityEstimator(model_path, threads=1)

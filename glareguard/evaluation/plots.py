@@ -9,10 +9,12 @@ import numpy as np
 
 from glareguard.evaluation import paper
 from glareguard.evaluation.plan import TABLE_V_METHODS
+from glareguard.extras import require
 
 
 def fig3(table_v: dict[str, dict[str, Any]], path: Path) -> None:
     """2 x 4 bars: FOR, FSR, stops/10 m, success per level and method; top row ours, bottom row the paper."""
+    require("plots", what="the evaluation figures")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -51,6 +53,7 @@ def fig3(table_v: dict[str, dict[str, Any]], path: Path) -> None:
 
 def fig4(base: dict[str, Any], drm: dict[str, Any], path: Path) -> None:
     """Final occupancy state of each method with the driven and the ideal trajectory, same start-goal pair."""
+    require("plots", what="the evaluation figures")
     import matplotlib
 
     matplotlib.use("Agg")

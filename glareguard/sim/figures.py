@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from glareguard import metrics
+from glareguard.extras import require
 from glareguard.sim.sequence import simulate_sequence
 from glareguard.sim.simulator import SimFrame
 
@@ -22,6 +23,7 @@ def frame_at(scene: str, glare: str, index: int, seed: int) -> SimFrame:
 
 def save_panel(frames: dict[str, SimFrame], out: Path, title: str) -> None:
     """One row per entry: RGB | measured depth (holes black) | |D - D*| (holes grey)."""
+    require("plots", what="the simulator figures")
     import matplotlib
 
     matplotlib.use("Agg")

@@ -184,25 +184,29 @@ def _watch(sup: Any, stop: dict[str, bool], duration: float | None, t0: float, r
     from glareguard.errors import ServiceError
 
     restarts: dict[str, int] = {}
-    with Live(console=console, refresh_per_second=4, transient=False) as live:
-        while not stop["now"] and (duration is None or time.monotonic() - t0 < duration):
-            for name, code in sup.poll():
-                line = sup.error_line(name)
-                if name == "source" and code == 0:
-                    sup.drain_costmaps()
-                    src = sup.heartbeats.get("source")
-                    detail = "" if src is None else src[0].detail
-                    return detail or ("end of input" if replay else "source finished")
-                console.print(f"[red]{name} exited with code {code}[/]: {line}")
-                policy = sup.opts.on_exit
-                if policy == "restart" and restarts.get(name, 0) < sup.opts.max_restarts:
-                    restarts[name] = restarts.get(name, 0) + 1
-                    console.print(f"restarting {name} ({restarts[name]} of {sup.opts.max_restarts})")
-                    sup.spawn(name)
-                elif policy != "report":
-                    raise ServiceError(f"service {name} exited with code {code}: {line}")
-            live.update(f"[{time.monotonic() - t0:6.1f} s] {sup.status_line()}")
-            time.sleep(0.25)  # status refresh cadence
+    try:
+        with Live(console=console, refresh_per_second=4, transient=False) as live:
+            while not stop["now"] and (duration is None or time.monotonic() - t0 < duration):
+                for name, code in sup.poll():
+                    if name == "source" and code == 0:
+                        sup.drain_costmaps()
+                        src = sup.heartbeats.get("source")
+                        detail = "" if src is None else src[0].detail
+                        return detail or ("end of input" if replay else "source finished")
+                    why = sup.exit_reason(name, code)
+                    console.print(f"[red]{name} exited[/]: {why}", soft_wrap=True)
+                    policy = sup.opts.on_exit
+                    if policy == "restart" and restarts.get(name, 0) < sup.opts.max_restarts:
+                        restarts[name] = restarts.get(name, 0) + 1
+                        console.print(f"restarting {name} ({restarts[name]} of {sup.opts.max_restarts})")
+                        sup.spawn(name)
+                    elif policy != "report":
+                        raise ServiceError(f"service {name} exited: {why}")
+                live.update(f"[{time.monotonic() - t0:6.1f} s] {sup.status_line()}")
+                time.sleep(0.25)  # status refresh cadence
+    except ServiceError:
+        console.line()  # the error line starts a line of its own after the status line
+        raise
     return "stopped" if stop["now"] else "duration reached"
 
 
@@ -248,9 +252,7 @@ def service_cmd(
     logging.basicConfig(level=log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     where: dict[str, str] = json.loads(origins) if origins else {}
     settings = load_service_settings(name, config, set_ or [], where)
-    run_service(
-        name, settings, config=config, overrides=set_ or [], origins=where, parent_pid=parent_pid
-    )
+    run_service(name, settings, config=config, overrides=set_ or [], origins=where, parent_pid=parent_pid)
 
 
 def schemas_generate_cmd(

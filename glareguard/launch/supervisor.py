@@ -164,7 +164,7 @@ class Supervisor:
                     continue
                 if name in self.opts.services:
                     raise StartupError(
-                        f"service {name} exited during start-up (code {code}): {self.error_line(name)}"
+                        f"service {name} exited during start-up: {self.exit_reason(name, code)}"
                     )
             waiting = [n for n in waiting if not self.is_ready(n)]
             if not waiting:
@@ -332,6 +332,17 @@ class Supervisor:
         cutoff = time.monotonic() - window_s
         recent = [g for t, g in self._recent if t >= cutoff]
         return None if not recent else sum(recent) / len(recent)
+
+    def exit_reason(self, name: str, code: int) -> str:
+        """Why a service exited, in words: its error line, or the signal that killed it."""
+        if code < 0:
+            try:
+                sig = signal.Signals(-code).name
+            except ValueError:
+                sig = f"signal {-code}"
+            return f"killed by {sig} (code {code})"
+        line = self.error_line(name)
+        return f"code {code}: {line}"
 
     def error_line(self, name: str) -> str:
         """The service's ``error: ...`` line (what the CLI prints for a glareguard error), else its

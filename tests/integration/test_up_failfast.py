@@ -214,3 +214,72 @@ def test_services_do_not_outlive_a_killed_up(tmp_path: Path, model_path: Path) -
         for k in psutil.Process().children(recursive=True):
             if k.pid != proc.pid:
                 k.kill()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize("policy", ["restart", "stop"])
+def test_a_service_that_dies_later_is_restarted_or_stops_everything(
+    tmp_path: Path, model_path: Path, policy: str
+) -> None:
+    import httpx
+
+    port = free_port()
+    cmd = [
+        sys.executable,
+        "-m",
+        "glareguard",
+        "up",
+        "--router",
+        f"tcp/127.0.0.1:{free_port()}",
+        "--monitor-port",
+        str(port),
+        "--log-dir",
+        str(tmp_path),
+        "--on-exit",
+        policy,
+        "--set",
+        "source:sim.prerender_frames=4",
+        "--set",
+        f"reliability:model_path={model_path}",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        parent = psutil.Process(proc.pid)
+
+        def reliability_pids() -> set[int]:
+            pids = set()
+            for k in parent.children():
+                try:
+                    if k.status() != psutil.STATUS_ZOMBIE and "service reliability" in " ".join(k.cmdline()):
+                        pids.add(k.pid)
+                except psutil.Error:  # it exited meanwhile
+                    continue
+            return pids
+
+        def healthy() -> bool:
+            try:
+                return httpx.get(f"http://127.0.0.1:{port}/health", timeout=1.0).status_code == 200
+            except httpx.TransportError:
+                return False
+
+        wait_for(healthy, 120.0, "/health 200: every service up")
+        first = reliability_pids()
+        assert len(first) == 1
+        os.kill(next(iter(first)), signal.SIGKILL)
+        if policy == "restart":
+            wait_for(lambda: reliability_pids() - first, 60.0, "a new reliability process")
+            proc.send_signal(signal.SIGINT)
+            out, _ = proc.communicate(timeout=30)
+            assert proc.returncode == 0, out[-2000:]
+            flat = " ".join(out.split())
+            assert "reliability exited: killed by SIGKILL (code -9)" in flat, out[-2000:]
+            assert "restarting reliability (1 of 3)" in flat
+        else:
+            out, _ = proc.communicate(timeout=30)
+            assert proc.returncode == 2, out[-2000:]
+            assert _error_line(out) == "error: service reliability exited: killed by SIGKILL (code -9)"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -1,7 +1,7 @@
 """The wire contract: message models, the msgpack codec and key expressions."""
 
-from schemas.codec import DEFAULT_MAX_BYTES, decode, encode
-from schemas.messages import (
+from glareguard.schemas.codec import DEFAULT_MAX_BYTES, decode, encode
+from glareguard.schemas.messages import (
     MESSAGE_TYPES,
     SCHEMA_VERSION,
     CameraInfo,

@@ -14,7 +14,7 @@ import msgpack
 from pydantic import BaseModel, ValidationError
 
 from glareguard.errors import SchemaError
-from schemas.messages import MESSAGE_TYPES, SCHEMA_VERSION
+from glareguard.schemas.messages import MESSAGE_TYPES, SCHEMA_VERSION
 
 M = TypeVar("M", bound=BaseModel)
 

@@ -17,7 +17,7 @@ import zlib
 from typing import Literal
 
 from glareguard.errors import SchemaError
-from schemas import codec, keys
+from glareguard.schemas import codec, keys
 
 Encoding = Literal["full", "zlib"]
 ENCODINGS: tuple[Encoding, ...] = ("full", "zlib")

@@ -13,9 +13,9 @@ from typing import Any
 
 import yaml
 
-from schemas import keys
-from schemas.channels import CHANNELS
-from schemas.messages import MESSAGE_TYPES, SCHEMA_VERSION, SERVICE_NAMES
+from glareguard.schemas import keys
+from glareguard.schemas.channels import CHANNELS
+from glareguard.schemas.messages import MESSAGE_TYPES, SCHEMA_VERSION, SERVICE_NAMES
 
 SCHEMA_DIR = Path(__file__).resolve().parent
 ASYNCAPI_FILE = "asyncapi.yaml"

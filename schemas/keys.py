@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import re
 
-from schemas.messages import ROBOT_ID_PATTERN
+from glareguard.schemas.messages import ROBOT_ID_PATTERN
 
 PREFIX = "glareguard"
 _ROBOT = re.compile(ROBOT_ID_PATTERN)

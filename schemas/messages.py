@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from glareguard.camera import Intrinsics, check_pose
 from glareguard.errors import InputError
-from schemas.arrays import WireArray
+from glareguard.schemas.arrays import WireArray
 
 SCHEMA_VERSION = 1
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"

@@ -34,8 +34,8 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.camera import D435_848x480, Intrinsics
-from services.fusion.engine import CostmapEngine
-from services.fusion.settings import FusionSettings
+from glareguard.services.fusion.engine import CostmapEngine
+from glareguard.services.fusion.settings import FusionSettings
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

@@ -58,10 +58,10 @@ def build_truth(scene_name: str, glare: str, frames: int, rate_hz: float, fusion
     """Render the source's pre-rendered trajectory once more and fuse its true depth on a scene-wide grid."""
     from glareguard.camera import D435_848x480
     from glareguard.launch.service import load_service_settings
+    from glareguard.services.fusion.engine import CostmapEngine
+    from glareguard.services.source.settings import SimSourceSettings
     from glareguard.sim import Simulator, make_scene
     from glareguard.sim.trajectory import make_trajectory
-    from services.fusion.engine import CostmapEngine
-    from services.source.settings import SimSourceSettings
 
     cfg = SimSourceSettings(scene=scene_name, glare=glare)
     fusion = load_service_settings("fusion", fusion_file).fusion
@@ -99,7 +99,7 @@ def score_costmap(
 ) -> dict[str, float]:
     """FOR and obstacle recall of one costmap inside its own window (see the module docstring)."""
     from glareguard import metrics
-    from schemas.costcodes import LETHAL_OBSTACLE, NO_INFORMATION
+    from glareguard.schemas.costcodes import LETHAL_OBSTACLE, NO_INFORMATION
 
     state = np.where(costs == NO_INFORMATION, -1, np.where(costs == LETHAL_OBSTACLE, 1, 0)).astype(np.int8)
     shape = (int(truth.reference.shape[0]), int(truth.reference.shape[1]))
@@ -139,8 +139,8 @@ def run_option(
     from glareguard.bus import BusSettings
     from glareguard.bus.zenoh_transport import ZenohTransport
     from glareguard.launch.supervisor import Supervisor, UpOptions
-    from schemas import codec, keys
-    from schemas.messages import Costmap
+    from glareguard.schemas import codec, keys
+    from glareguard.schemas.messages import Costmap
 
     router = f"tcp/127.0.0.1:{_free_port()}"
     opts = UpOptions(

@@ -83,8 +83,8 @@ def measure(
     """Let the (already started) source run ``warmup_s``, measure ``duration_s``, then stop the source."""
     from rich.progress import Progress
 
-    from schemas import codec
-    from schemas.messages import Costmap
+    from glareguard.schemas import codec
+    from glareguard.schemas.messages import Costmap
     names = [n for n in sup.opts.services if n in sup.children]
     rx: list[tuple[int, float, bool, dict[str, float], bool]] = []
 
@@ -193,8 +193,8 @@ def measure(
 def _wait_ready(sup: Any, sub: Any, timeout_s: float) -> None:
     """Until a non-fallback costmap arrives (all services up, reliability flowing)."""
     from glareguard.errors import ServiceError
-    from schemas import codec
-    from schemas.messages import Costmap
+    from glareguard.schemas import codec
+    from glareguard.schemas.messages import Costmap
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -222,7 +222,7 @@ def run_pipeline_bench(
     from glareguard.bus.zenoh_transport import ZenohTransport
     from glareguard.extras import require
     from glareguard.launch.supervisor import Supervisor, UpOptions
-    from schemas import keys
+    from glareguard.schemas import keys
 
     require("bench", what="the pipeline bench (CPU shares)")
     router = router or f"tcp/127.0.0.1:{_free_port()}"

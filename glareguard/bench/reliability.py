@@ -19,7 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from services.reliability.model_file import DEFAULT_MODEL_PATH, INPUT_NAME, OUTPUT_NAME, read_metadata
+from glareguard.services.reliability.model_file import (
+    DEFAULT_MODEL_PATH,
+    INPUT_NAME,
+    OUTPUT_NAME,
+    read_metadata,
+)
 
 
 def _time(fn: Callable[[], object], runs: int, warmup: int) -> dict[str, Any]:

@@ -13,8 +13,8 @@ from pydantic import BaseModel
 from glareguard.bus.ring import Sample
 from glareguard.bus.transport import Closeable, Publisher, Transport
 from glareguard.errors import SchemaError
-from schemas import codec, keys
-from schemas.messages import Header, Heartbeat, ServiceState
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Header, Heartbeat, ServiceState
 
 M = TypeVar("M", bound=BaseModel)
 

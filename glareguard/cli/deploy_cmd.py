@@ -14,7 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 if TYPE_CHECKING:
-    from schemas.encoding import Encoding
+    from glareguard.schemas.encoding import Encoding
 
 console = Console()
 deploy_app = typer.Typer(help="Robot + edge deployment: configs, credentials, probes.", no_args_is_help=True)
@@ -203,7 +203,7 @@ def _fleet_table(snapshot: dict[str, Any]) -> Table:
 
 def _encoding(text: str) -> Encoding:
     from glareguard.errors import ConfigError
-    from schemas.encoding import ENCODINGS
+    from glareguard.schemas.encoding import ENCODINGS
 
     for enc in ENCODINGS:
         if enc == text:

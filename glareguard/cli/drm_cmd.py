@@ -161,7 +161,7 @@ def info_cmd(
     model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
 ) -> None:
     """Print {"path", "parameters", "gflops", "tau_r", "metrics"} of a model as JSON (loads it first)."""
-    from services.reliability.estimator import ReliabilityEstimator
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
 
     est = ReliabilityEstimator(model, threads=1)
     est.setup()
@@ -196,9 +196,9 @@ def eval_cmd(
     from rich.progress import Progress
 
     from glareguard.errors import InputError, RecordingError
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
     from glareguard.training.cache import read_splits
     from glareguard.training.evaluate import evaluate_sequences
-    from services.reliability.estimator import ReliabilityEstimator
 
     splits = read_splits(corpus)
     if split not in splits:
@@ -230,8 +230,8 @@ def eval_real_cmd(
 ) -> None:
     """AUPRC of 1 - R on real D435 frames against a reference depth (positive: |D - D_ref| > 2 cm)."""
     check_out_file(out)
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
     from glareguard.training.evaluate import evaluate_real
-    from services.reliability.estimator import ReliabilityEstimator
 
     res = evaluate_real(ReliabilityEstimator(model), dataset)
     table = Table(title=f"real D435 frames: {dataset}")
@@ -255,8 +255,8 @@ def reliability_cmd(
     """Score every depth frame: OUT/<name>.png = round(R x 65535), uint16, at the depth resolution."""
     from rich.progress import Progress
 
-    from services.reliability.estimator import ReliabilityEstimator
-    from services.reliability.score_dataset import score_dataset
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
+    from glareguard.services.reliability.score_dataset import score_dataset
 
     check_out_dir(out)
     est = ReliabilityEstimator(model, threads=threads)

@@ -125,7 +125,7 @@ def record_cmd(
     from typing import Any
 
     from glareguard.errors import RecordingError
-    from services.relay.node import RelaySettings, run_relay
+    from glareguard.services.relay.node import RelaySettings, run_relay
 
     if out.exists():
         raise RecordingError(f"{out} already exists; choose a new file name")
@@ -156,8 +156,8 @@ def bridge_cmd(
     """Relay a robot's costmap and slow-down to ROS 2 (rmw_zenoh), optionally to Foxglove and MCAP."""
     from typing import Any
 
+    from glareguard.services.relay.node import RelaySettings, run_relay
     from glareguard.settings import load_settings
-    from services.relay.node import RelaySettings, run_relay
 
     overrides = [
         "ros.enabled=true",

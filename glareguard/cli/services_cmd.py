@@ -116,7 +116,7 @@ def up_cmd(
         ]
     replay = source is not None
     if source is not None:
-        from services.source.replay import source_kind
+        from glareguard.services.source.replay import source_kind
 
         if not source.exists():
             raise ConfigError(f"--source {source}: no such file or folder")
@@ -261,7 +261,7 @@ def schemas_generate_cmd(
 ) -> None:
     """Write (or --check) schemas/*.schema.json and schemas/asyncapi.yaml from the message models."""
     from glareguard.errors import SchemaError
-    from schemas.generate import SCHEMA_DIR, drift, write
+    from glareguard.schemas.generate import SCHEMA_DIR, drift, write
 
     folder = out or SCHEMA_DIR
     if check:

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from glareguard.errors import InputError
-from schemas import keys
+from glareguard.schemas import keys
 
 Verb = Literal["publish", "subscribe", "queryable", "query", "token", "watch"]
 Flow = Literal["ingress", "egress"]

@@ -33,7 +33,7 @@ from glareguard.deploy.netns import Fleet, Proc
 from glareguard.deploy.watch import read_stats
 from glareguard.errors import ServiceError
 from glareguard.extras import require
-from schemas.encoding import ENCODINGS, Encoding
+from glareguard.schemas.encoding import ENCODINGS, Encoding
 
 FRAMES_FILE = "costmap-frames.npz"
 
@@ -43,10 +43,10 @@ def make_costmap_frames(out: Path, n_frames: int = 30, scene: str = "corridor", 
 
     Writes ``costs`` uint8 (n, rows, cols), ``origin`` float64 (n, 2), ``resolution_m``.
     """
-    from services.fusion.engine import CostmapEngine
-    from services.fusion.settings import FusionSettings
-    from services.source.frames import SimProvider
-    from services.source.settings import SimSourceSettings
+    from glareguard.services.fusion.engine import CostmapEngine
+    from glareguard.services.fusion.settings import FusionSettings
+    from glareguard.services.source.frames import SimProvider
+    from glareguard.services.source.settings import SimSourceSettings
 
     provider = SimProvider(SimSourceSettings(scene=scene, glare=glare, prerender_frames=n_frames), 10.0)
     engine = CostmapEngine(FusionSettings(), provider.intrinsics, method="validity_gating")
@@ -100,9 +100,9 @@ def replay_costmaps(
     Paced by a deadline schedule (next = start + k / rate), so a slow put does not slow the stream.
     """
     from glareguard.bus.service import ServiceBase
-    from schemas import codec, keys
-    from schemas.messages import Costmap, Header
-    from services.fusion.node import occupancy_of
+    from glareguard.schemas import codec, keys
+    from glareguard.schemas.messages import Costmap, Header
+    from glareguard.services.fusion.node import occupancy_of
 
     base = ServiceBase(transport, robot_id, "fusion")
     base.state, base.mode = "ok", "replay"

@@ -29,7 +29,7 @@ import numpy as np
 from glareguard.bus.ring import Sample
 from glareguard.bus.transport import Transport
 from glareguard.deploy.seqgaps import SeqTracker
-from schemas.encoding import Encoding, costmap_key, payload_of
+from glareguard.schemas.encoding import Encoding, costmap_key, payload_of
 
 
 @dataclass
@@ -125,7 +125,7 @@ class Watcher:
     """Subscribes to the costmaps, heartbeats and liveliness of ``robot_ids`` on ``transport``."""
 
     def __init__(self, transport: Transport, robot_ids: list[str], encoding: Encoding = "full") -> None:
-        from schemas import keys
+        from glareguard.schemas import keys
 
         self.robots = {r: RobotStats(r) for r in robot_ids}
         self.encoding: Encoding = encoding
@@ -138,8 +138,8 @@ class Watcher:
 
     def _costmap(self, stats: RobotStats, sample: Sample) -> None:
         from glareguard.errors import SchemaError
-        from schemas import codec
-        from schemas.messages import Costmap
+        from glareguard.schemas import codec
+        from glareguard.schemas.messages import Costmap
 
         try:
             cm = codec.decode(payload_of(sample.payload, self.encoding), Costmap)
@@ -150,8 +150,8 @@ class Watcher:
 
     def pump(self, timeout_s: float = 0.05) -> int:
         from glareguard.errors import SchemaError
-        from schemas import codec, keys
-        from schemas.messages import Heartbeat, SlowdownTrigger
+        from glareguard.schemas import codec, keys
+        from glareguard.schemas.messages import Heartbeat, SlowdownTrigger
 
         handled = 0
         deadline = time.monotonic() + timeout_s

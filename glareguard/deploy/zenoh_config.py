@@ -32,7 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from glareguard.deploy.acl import Subject, acl_config
 from glareguard.errors import ConfigError
 from glareguard.launch.registry import ROBOT_DEPLOYED
-from schemas.messages import ROBOT_ID_PATTERN
+from glareguard.schemas.messages import ROBOT_ID_PATTERN
 
 # every robot-host service of the registry with a zenoh user of its own
 ROBOT_SERVICES: tuple[str, ...] = ROBOT_DEPLOYED

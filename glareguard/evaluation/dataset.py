@@ -25,8 +25,8 @@ from glareguard.evaluation.perception import EvidenceStats
 from glareguard.evaluation.plan import TABLE_V_METHODS
 from glareguard.evaluation.report import definitions
 from glareguard.recording import Recording, read_recording
-from services.fusion.engine import CostmapEngine
-from services.fusion.settings import FusionSettings, GridSettings
+from glareguard.services.fusion.engine import CostmapEngine
+from glareguard.services.fusion.settings import FusionSettings, GridSettings
 
 
 def open_scored_recording(path: Path) -> Recording:
@@ -104,7 +104,7 @@ def run_dataset_evaluation(
     Every recording and the model are opened, and ``out_dir`` created, before the first one is scored,
     so a bad input fails at once; ``RecordingError`` names the recording or output path at fault.
     """
-    from services.reliability.estimator import ReliabilityEstimator
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
 
     recs = [(Path(p), open_scored_recording(Path(p))) for p in paths]
     est = ReliabilityEstimator(resolve_model(model), threads=2)

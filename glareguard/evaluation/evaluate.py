@@ -56,7 +56,7 @@ PROTOCOL = (
 
 def resolve_model(model: Path | None) -> Path:
     """The ONNX model to evaluate: the given path, or the shipped ``glareguard/models/drm_net.onnx``."""
-    from services.reliability.model_file import DEFAULT_MODEL_PATH
+    from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH
 
     path = model if model is not None else DEFAULT_MODEL_PATH
     if not path.exists():
@@ -89,7 +89,7 @@ def run_evaluation(
     ``deadline_unix_s``: start no trial after it (see ``runner.run_specs``); the report says so.
     ``ablation_dir``: where Table IV's ablation models are (default: the model's folder).
     """
-    from services.reliability.estimator import ReliabilityEstimator
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
 
     require("plots", what="glareguard eval --profile (report.md's figures)")  # before hours of trials
     t0 = time.perf_counter()

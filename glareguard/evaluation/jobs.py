@@ -27,10 +27,10 @@ from glareguard.navsim.goals import inflation_for, make_start_goals, reference_c
 from glareguard.navsim.robot import Pose2D
 from glareguard.navsim.settings import NavSettings, SlowdownSettings
 from glareguard.navsim.trial import CostmapView, Perception, run_trial
+from glareguard.services.fusion.engine import METHODS, CostmapEngine
+from glareguard.services.fusion.rules import VARIANTS
+from glareguard.services.fusion.settings import FusionSettings
 from glareguard.settings import apply_overrides
-from services.fusion.engine import METHODS, CostmapEngine
-from services.fusion.rules import VARIANTS
-from services.fusion.settings import FusionSettings
 
 RELIABILITY_METHODS = ("drm_rgf",)
 ORACLE_MODEL = "oracle"
@@ -80,7 +80,7 @@ _CACHE = _Cache()
 
 
 def _estimator(model: str | None) -> Any:
-    from services.reliability.estimator import ReliabilityEstimator
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
 
     key = model or ""
     if key not in _CACHE.estimators:

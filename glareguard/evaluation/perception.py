@@ -38,10 +38,10 @@ from glareguard.navsim.grid import GridFrame
 from glareguard.navsim.robot import Pose2D
 from glareguard.navsim.trial import CostmapView
 from glareguard.reference.targets import soft_target
+from glareguard.services.fusion.engine import CostmapEngine, CostmapSnapshot
+from glareguard.services.fusion.settings import FusionSettings, GridSettings
 from glareguard.sim import Scene, Simulator
 from glareguard.sim.corruption.profile import GlareProfile
-from services.fusion.engine import CostmapEngine, CostmapSnapshot
-from services.fusion.settings import FusionSettings, GridSettings
 
 F32 = npt.NDArray[np.float32]
 

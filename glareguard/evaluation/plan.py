@@ -13,8 +13,8 @@ from pathlib import Path
 from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec
 from glareguard.evaluation.profiles import EvalProfile
 from glareguard.evaluation.scenes import DEGRADED_SCENES
+from glareguard.services.fusion.engine import METHODS
 from glareguard.sim import GLARE_LEVELS, SCENES
-from services.fusion.engine import METHODS
 
 # Table V row order, as in the paper.
 TABLE_V_METHODS: tuple[str, ...] = (

@@ -13,14 +13,14 @@ from typing import Any
 import numpy as np
 
 from glareguard.camera import D435_848x480
+from glareguard.services.fusion.engine import CostmapEngine
+from glareguard.services.fusion.settings import FusionSettings
 from glareguard.sim import Simulator, make_scene
-from services.fusion.engine import CostmapEngine
-from services.fusion.settings import FusionSettings
 
 
 def measure_runtime(model: str | None, frames: int, threads: int = 2) -> dict[str, Any]:
     """{"drm_ms", "methods": {method: {"costmap_ms", "total_ms", "fps"}}, "frames", "threads"}."""
-    from services.reliability.estimator import ReliabilityEstimator
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
 
     scene = make_scene("corridor", 0)
     sim = Simulator(scene, "L2", intrinsics=D435_848x480, seed=0)

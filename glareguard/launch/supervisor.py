@@ -31,8 +31,8 @@ from glareguard.bus.settings import BusSettings
 from glareguard.errors import ServiceError
 from glareguard.launch.registry import START_ORDER
 from glareguard.launch.service import die_with_parent, load_service_settings
-from schemas import codec, keys
-from schemas.messages import Costmap, Heartbeat
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Heartbeat
 
 __all__ = ["START_ORDER", "StartupError", "Supervisor", "UpOptions", "default_config_dir"]
 READY_STATES = ("ok", "fallback", "degraded")

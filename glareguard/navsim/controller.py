@@ -10,7 +10,7 @@ import numpy.typing as npt
 from glareguard.navsim.grid import GridFrame
 from glareguard.navsim.robot import Pose2D, wrap_angle
 from glareguard.navsim.settings import ControllerSettings, RobotSettings
-from schemas.costcodes import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE
+from glareguard.schemas.costcodes import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE
 
 
 def nearest_index(path_xy_m: npt.NDArray[np.float64], pose: Pose2D, from_index: int, window: int = 60) -> int:

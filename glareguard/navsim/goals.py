@@ -20,9 +20,9 @@ from glareguard.navsim.grid import GridFrame
 from glareguard.navsim.planner import path_length_m, plan_path
 from glareguard.navsim.robot import Pose2D
 from glareguard.navsim.settings import NavSettings
+from glareguard.services.fusion.inflation import Inflater
+from glareguard.services.fusion.settings import InflationSettings
 from glareguard.sim.scene import Scene
-from services.fusion.inflation import Inflater
-from services.fusion.settings import InflationSettings
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from glareguard.errors import InputError
 from glareguard.navsim.settings import PlannerSettings
-from schemas.costcodes import INSCRIBED_INFLATED_OBSTACLE, NO_INFORMATION
+from glareguard.schemas.costcodes import INSCRIBED_INFLATED_OBSTACLE, NO_INFORMATION
 
 U8 = npt.NDArray[np.uint8]
 I64 = npt.NDArray[np.int64]

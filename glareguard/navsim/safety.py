@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from glareguard.navsim.grid import GridFrame
 from glareguard.navsim.robot import Pose2D
-from schemas.costcodes import LETHAL_OBSTACLE
+from glareguard.schemas.costcodes import LETHAL_OBSTACLE
 
 LETHAL = LETHAL_OBSTACLE
 

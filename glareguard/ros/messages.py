@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.errors import ConfigError, InputError, SchemaError
-from schemas.costcodes import OCCUPANCY_GRID_TABLE
+from glareguard.schemas.costcodes import OCCUPANCY_GRID_TABLE
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore

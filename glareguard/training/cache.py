@@ -33,7 +33,7 @@ from glareguard.reference.multiview import MultiViewSettings, below_floor, multi
 from glareguard.reference.sigma import SigmaModel
 from glareguard.reference.targets import binary_target, soft_target, target_weight
 from glareguard.reference.temporal import TemporalSettings, temporal_reference
-from services.reliability.resize import resize_bilinear, resize_nearest
+from glareguard.services.reliability.resize import resize_bilinear, resize_nearest
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

@@ -22,10 +22,10 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from glareguard.errors import RecordingError
+from glareguard.services.reliability.estimator import ReliabilityEstimator
+from glareguard.services.reliability.score_dataset import depth_scale_of, load_depth, load_rgb, read_list
 from glareguard.training.cache import corrupted_label, load_sequence
 from glareguard.training.scoring import average_precision, f1_at, score_reliability
-from services.reliability.estimator import ReliabilityEstimator
-from services.reliability.score_dataset import depth_scale_of, load_depth, load_rgb, read_list
 
 F32 = npt.NDArray[np.float32]
 

@@ -94,9 +94,9 @@ def export_model(
 
     Raises ``ModelError`` when the exported graph differs from PyTorch by 1e-4 or more.
     """
+    from glareguard.services.reliability.model_file import ModelMetadata, write_metadata
     from glareguard.training.arch import count_gflops, count_weights
     from glareguard.training.model import parameter_count
-    from services.reliability.model_file import ModelMetadata, write_metadata
 
     export_onnx(model, path, input_hw[0], input_hw[1])
     parity = parity_max_abs_diff(model, path)

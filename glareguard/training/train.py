@@ -33,6 +33,8 @@ from rich.progress import (
 
 from glareguard.errors import ConfigError
 from glareguard.reference.multiview import MultiViewSettings
+from glareguard.services.reliability.estimator import preprocess
+from glareguard.services.reliability.model_file import ModelMetadata
 from glareguard.training.cache import (
     CachedSequence,
     build_cache,
@@ -44,8 +46,6 @@ from glareguard.training.cache import (
 )
 from glareguard.training.model import DRMNet
 from glareguard.training.scoring import ReliabilityScores, score_reliability
-from services.reliability.estimator import preprocess
-from services.reliability.model_file import ModelMetadata
 
 F32 = npt.NDArray[np.float32]
 

@@ -11,8 +11,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from glareguard.bus.service import ServiceBase
 from glareguard.bus.settings import BusSettings
 from glareguard.bus.transport import Transport
-from schemas.encoding import compress, costmap_key
-from schemas.messages import ROBOT_ID_PATTERN
+from glareguard.schemas.encoding import compress, costmap_key
+from glareguard.schemas.messages import ROBOT_ID_PATTERN
 
 
 class CompactorSettings(BaseModel):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from services.fusion.settings import DegradedSettings
+from glareguard.services.fusion.settings import DegradedSettings
 
 
 @dataclass(frozen=True)

@@ -22,15 +22,15 @@ import numpy.typing as npt
 
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError
-from services.fusion.baselines.gating import UnitReliability
-from services.fusion.degraded import DegradedMonitor
-from services.fusion.filters import DepthFilter, PassThrough, SpatialMedian, TemporalRejection
-from services.fusion.grid import RollingGrid
-from services.fusion.inflation import Inflater, inflate_numpy
-from services.fusion.integrators import Integrator, RgfIntegrator, TsdfIntegrator
-from services.fusion.projection import check_camera_pose, check_depth, check_depth_and_reliability
-from services.fusion.rules import PAPER, UpdateRule, get_rule
-from services.fusion.settings import Backend, FusionSettings, Method, RgfMode
+from glareguard.services.fusion.baselines.gating import UnitReliability
+from glareguard.services.fusion.degraded import DegradedMonitor
+from glareguard.services.fusion.filters import DepthFilter, PassThrough, SpatialMedian, TemporalRejection
+from glareguard.services.fusion.grid import RollingGrid
+from glareguard.services.fusion.inflation import Inflater, inflate_numpy
+from glareguard.services.fusion.integrators import Integrator, RgfIntegrator, TsdfIntegrator
+from glareguard.services.fusion.projection import check_camera_pose, check_depth, check_depth_and_reliability
+from glareguard.services.fusion.rules import PAPER, UpdateRule, get_rule
+from glareguard.services.fusion.settings import Backend, FusionSettings, Method, RgfMode
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

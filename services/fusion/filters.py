@@ -9,9 +9,9 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.camera import Intrinsics
-from services.fusion.baselines.median import median_filter_depth
-from services.fusion.baselines.temporal import TemporalFilter
-from services.fusion.settings import FusionSettings
+from glareguard.services.fusion.baselines.median import median_filter_depth
+from glareguard.services.fusion.baselines.temporal import TemporalFilter
+from glareguard.services.fusion.settings import FusionSettings
 
 F32 = npt.NDArray[np.float32]
 

@@ -21,8 +21,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from schemas.costcodes import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
-from services.fusion.settings import InflationSettings
+from glareguard.schemas.costcodes import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
+from glareguard.services.fusion.settings import InflationSettings
 
 U8 = npt.NDArray[np.uint8]
 

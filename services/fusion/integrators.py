@@ -11,14 +11,14 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.camera import Intrinsics
-from services.fusion.baselines.tsdf import integrate_tsdf, slice_tsdf, voxel_layers
-from services.fusion.filters import range_gated
-from services.fusion.grid import RollingGrid
-from services.fusion.hysteresis import apply_hysteresis
-from services.fusion.kernels import rgf_frame_kernel
-from services.fusion.rgf import FrameCounts, FrameParams, frame_params, rgf_numpy
-from services.fusion.rules import KERNEL_EXTERNAL, UpdateRule, run_rule
-from services.fusion.settings import Backend, FusionSettings, RgfMode
+from glareguard.services.fusion.baselines.tsdf import integrate_tsdf, slice_tsdf, voxel_layers
+from glareguard.services.fusion.filters import range_gated
+from glareguard.services.fusion.grid import RollingGrid
+from glareguard.services.fusion.hysteresis import apply_hysteresis
+from glareguard.services.fusion.kernels import rgf_frame_kernel
+from glareguard.services.fusion.rgf import FrameCounts, FrameParams, frame_params, rgf_numpy
+from glareguard.services.fusion.rules import KERNEL_EXTERNAL, UpdateRule, run_rule
+from glareguard.services.fusion.settings import Backend, FusionSettings, RgfMode
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

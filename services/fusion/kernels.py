@@ -15,9 +15,9 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from services.fusion.hysteresis import next_state
-from services.fusion.raytrace import trace_ray
-from services.fusion.rules import KERNEL_EXTERNAL, rule_step
+from glareguard.services.fusion.hysteresis import next_state
+from glareguard.services.fusion.raytrace import trace_ray
+from glareguard.services.fusion.rules import KERNEL_EXTERNAL, rule_step
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

@@ -44,12 +44,12 @@ from glareguard.bus.service import ServiceBase
 from glareguard.bus.transport import Transport
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError
-from schemas import codec, keys
-from schemas.messages import Costmap, ReliabilityMap, RgbdFrame, SlowdownTrigger
-from services.fusion.node_settings import FusionServiceSettings
-from services.fusion.pairing import FramePairing, Reason
-from services.fusion.reuse import MapReuse
-from services.fusion.slowdown import SlowdownPolicy
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, ReliabilityMap, RgbdFrame, SlowdownTrigger
+from glareguard.services.fusion.node_settings import FusionServiceSettings
+from glareguard.services.fusion.pairing import FramePairing, Reason
+from glareguard.services.fusion.reuse import MapReuse
+from glareguard.services.fusion.slowdown import SlowdownPolicy
 
 F32 = npt.NDArray[np.float32]
 FALLBACK_METHOD = "validity_gating"
@@ -87,13 +87,13 @@ EngineFactory = Callable[[FusionServiceSettings, Intrinsics], Engine]
 
 
 def default_engine(settings: FusionServiceSettings, intrinsics: Intrinsics) -> Engine:
-    from services.fusion.engine import CostmapEngine
+    from glareguard.services.fusion.engine import CostmapEngine
 
     return CostmapEngine(settings.fusion, intrinsics, settings.method, backend=settings.backend)
 
 
 def occupancy_of(costs: npt.NDArray[np.uint8]) -> npt.NDArray[np.int8]:
-    from schemas.costcodes import costs_to_occupancy_grid
+    from glareguard.schemas.costcodes import costs_to_occupancy_grid
 
     return costs_to_occupancy_grid(costs)
 
@@ -152,7 +152,7 @@ class FusionNode:
         self._lock = threading.Lock()
         transport.queryable(keys.costmap(rid), self._answer_costmap)
         transport.queryable(keys.slowdown(rid), self._answer_slowdown)
-        from services.fusion.engine import METHOD_TABLE
+        from glareguard.services.fusion.engine import METHOD_TABLE
 
         self.needs_maps = METHOD_TABLE[settings.method].uses_reliability
         if settings.pairing == "lossless":

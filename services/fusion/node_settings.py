@@ -7,9 +7,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from glareguard.bus.settings import BusSettings
-from schemas.codec import DEFAULT_MAX_BYTES
-from schemas.messages import ROBOT_ID_PATTERN
-from services.fusion.settings import Backend, FusionSettings, Method
+from glareguard.schemas.codec import DEFAULT_MAX_BYTES
+from glareguard.schemas.messages import ROBOT_ID_PATTERN
+from glareguard.services.fusion.settings import Backend, FusionSettings, Method
 
 
 class FusionServiceSettings(BaseModel):

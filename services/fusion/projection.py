@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from glareguard.camera import Intrinsics, check_pose
 from glareguard.errors import InputError
-from services.fusion.settings import BandSettings, RangeSettings, SensorSettings
+from glareguard.services.fusion.settings import BandSettings, RangeSettings, SensorSettings
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

@@ -40,11 +40,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from services.fusion.hysteresis import apply_hysteresis
-from services.fusion.kernels import KEY_BASE, KEY_OFFSET
-from services.fusion.raytrace import ray_cells
-from services.fusion.rules import PAPER, UpdateRule, run_rule
-from services.fusion.settings import FusionSettings, RgfMode
+from glareguard.services.fusion.hysteresis import apply_hysteresis
+from glareguard.services.fusion.kernels import KEY_BASE, KEY_OFFSET
+from glareguard.services.fusion.raytrace import ray_cells
+from glareguard.services.fusion.rules import PAPER, UpdateRule, run_rule
+from glareguard.services.fusion.settings import FusionSettings, RgfMode
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

@@ -37,7 +37,7 @@ import numpy.typing as npt
 from glareguard.errors import InputError
 
 if TYPE_CHECKING:
-    from services.fusion.settings import FusionSettings
+    from glareguard.services.fusion.settings import FusionSettings
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

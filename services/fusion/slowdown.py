@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from schemas.messages import SlowdownReason
+from glareguard.schemas.messages import SlowdownReason
 
 
 @dataclass(frozen=True)

@@ -18,11 +18,11 @@ from fastapi import FastAPI, Query, Request
 from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Response, StreamingResponse
 from prometheus_client import generate_latest
 
-from services.monitor.dashboard import DASHBOARD_HTML
-from services.monitor.metrics import CONTENT_TYPE as METRICS_CONTENT_TYPE
-from services.monitor.metrics import fleet_registry
-from services.monitor.render import MapInfo, costmap_png, reliability_png
-from services.monitor.state import END_TO_END, FleetState, MonitorState
+from glareguard.services.monitor.dashboard import DASHBOARD_HTML
+from glareguard.services.monitor.metrics import CONTENT_TYPE as METRICS_CONTENT_TYPE
+from glareguard.services.monitor.metrics import fleet_registry
+from glareguard.services.monitor.render import MapInfo, costmap_png, reliability_png
+from glareguard.services.monitor.state import END_TO_END, FleetState, MonitorState
 
 PNG: dict[str, Any] = {"content": {"image/png": {}}}
 ROBOT_HELP = "robot id (one of /robots); the default (first) robot when left out"

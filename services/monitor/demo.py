@@ -1,6 +1,6 @@
 """A monitor fed with synthetic messages, for screenshots and demos: no bus and no other services.
 
-``python -m services.monitor.demo --port 8099 --scenario ungated`` serves the real HTTP app over a
+``python -m glareguard.services.monitor.demo --port 8099 --scenario ungated`` serves the real HTTP app over a
 ``FleetState`` that a thread feeds at 30 Hz with heartbeats (source, reliability, fusion: all ``ok``),
 corridor costmaps with the robot's pose, reliability previews and fusion's slow-down trigger:
 
@@ -22,9 +22,9 @@ import time
 import numpy as np
 import numpy.typing as npt
 
-from schemas.messages import Costmap, Header, Heartbeat, ReliabilityMap, SlowdownTrigger
-from services.monitor.settings import MonitorSettings
-from services.monitor.state import FleetState, MonitorState
+from glareguard.schemas.messages import Costmap, Header, Heartbeat, ReliabilityMap, SlowdownTrigger
+from glareguard.services.monitor.settings import MonitorSettings
+from glareguard.services.monitor.state import FleetState, MonitorState
 
 RESOLUTION_M = 0.05
 CELLS = 240  # 12 m x 12 m, fusion's default grid
@@ -192,7 +192,7 @@ class DemoFeeder:
 def main(argv: list[str] | None = None) -> None:
     import uvicorn
 
-    from services.monitor.app import create_app
+    from glareguard.services.monitor.app import create_app
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--host", default="127.0.0.1")

@@ -14,8 +14,8 @@ from prometheus_client import CONTENT_TYPE_PLAIN_0_0_4, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily, InfoMetricFamily, Metric
 from prometheus_client.registry import CollectorRegistry
 
-from services.monitor.latency import QUANTILES
-from services.monitor.state import REASONS, FleetState, MonitorState
+from glareguard.services.monitor.latency import QUANTILES
+from glareguard.services.monitor.state import REASONS, FleetState, MonitorState
 
 CONTENT_TYPE = CONTENT_TYPE_PLAIN_0_0_4
 

@@ -10,10 +10,10 @@ import time
 from glareguard.bus.ring import Sample
 from glareguard.bus.service import M, ServiceBase
 from glareguard.bus.transport import Transport
-from schemas import keys
-from schemas.messages import Costmap, Heartbeat, ReliabilityMap, RgbdFrame, SlowdownTrigger
-from services.monitor.settings import MonitorSettings
-from services.monitor.state import FleetState, MonitorState
+from glareguard.schemas import keys
+from glareguard.schemas.messages import Costmap, Heartbeat, ReliabilityMap, RgbdFrame, SlowdownTrigger
+from glareguard.services.monitor.settings import MonitorSettings
+from glareguard.services.monitor.state import FleetState, MonitorState
 
 
 class _RobotFeed:
@@ -123,7 +123,7 @@ class MonitorNode:
         """Serve HTTP until ``stop`` is set (or uvicorn gets SIGINT/SIGTERM), pumping the bus meanwhile."""
         import uvicorn
 
-        from services.monitor.app import create_app
+        from glareguard.services.monitor.app import create_app
 
         server: uvicorn.Server | None = None
 

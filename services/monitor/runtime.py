@@ -7,8 +7,8 @@ import socket
 import threading
 
 from glareguard.bus.transport import Transport
-from services.monitor.node import MonitorNode
-from services.monitor.settings import MonitorSettings
+from glareguard.services.monitor.node import MonitorNode
+from glareguard.services.monitor.settings import MonitorSettings
 
 
 def check_port(host: str, port: int) -> None:

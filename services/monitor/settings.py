@@ -8,7 +8,7 @@ from typing import Self
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from glareguard.bus.settings import BusSettings
-from schemas.messages import ROBOT_ID_PATTERN
+from glareguard.schemas.messages import ROBOT_ID_PATTERN
 
 
 class MonitorSettings(BaseModel):

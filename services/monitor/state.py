@@ -25,10 +25,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from schemas.costcodes import FREE_SPACE, INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
-from schemas.messages import Costmap, Heartbeat, ReliabilityMap, SlowdownTrigger
-from services.monitor.latency import LatencyWindow
-from services.monitor.settings import MonitorSettings
+from glareguard.schemas.costcodes import (
+    FREE_SPACE,
+    INSCRIBED_INFLATED_OBSTACLE,
+    LETHAL_OBSTACLE,
+    NO_INFORMATION,
+)
+from glareguard.schemas.messages import Costmap, Heartbeat, ReliabilityMap, SlowdownTrigger
+from glareguard.services.monitor.latency import LatencyWindow
+from glareguard.services.monitor.settings import MonitorSettings
 
 END_TO_END = "end_to_end"
 REASONS = ("no_costmap", "costmap_stale", "fallback", "ungated_frames", "service_missing", "service_not_ok")

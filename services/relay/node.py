@@ -37,8 +37,8 @@ from glareguard.interop.foxglove_view import FoxgloveView
 from glareguard.ros import messages as rosmsg
 from glareguard.ros.bridge import RosBridge
 from glareguard.ros.settings import RosSettings
-from schemas import codec, keys
-from schemas.messages import Costmap, ReliabilityMap, SlowdownTrigger
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, ReliabilityMap, SlowdownTrigger
 
 log = logging.getLogger("glareguard.ros")
 WATCHED = (("slowdown", "SlowdownTrigger"), ("costmap", "costmap"))

@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.errors import InputError, ModelError
-from services.reliability.model_file import (
+from glareguard.services.reliability.model_file import (
     DEFAULT_MODEL_PATH,
     INPUT_NAME,
     OUTPUT_NAME,
@@ -23,7 +23,7 @@ from services.reliability.model_file import (
     check_model_file,
     read_metadata,
 )
-from services.reliability.resize import resize_bilinear, resize_nearest
+from glareguard.services.reliability.resize import resize_bilinear, resize_nearest
 
 F32 = npt.NDArray[np.float32]
 GPU_PROVIDERS = ("TensorrtExecutionProvider", "CUDAExecutionProvider")

@@ -18,9 +18,9 @@ import numpy.typing as npt
 from glareguard.bus.service import ServiceBase
 from glareguard.bus.transport import Transport
 from glareguard.errors import InputError
-from schemas import codec, keys
-from schemas.messages import ReliabilityMap, RgbdFrame
-from services.reliability.node_settings import ReliabilityServiceSettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import ReliabilityMap, RgbdFrame
+from glareguard.services.reliability.node_settings import ReliabilityServiceSettings
 
 F32 = npt.NDArray[np.float32]
 
@@ -125,7 +125,7 @@ class ReliabilityNode:
 
 def build(settings: ReliabilityServiceSettings, transport: Transport) -> ReliabilityNode:
     """The service runtime's entry: load the model (``ModelError`` names the file) and the node."""
-    from services.reliability.estimator import ReliabilityEstimator
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
 
     est = ReliabilityEstimator(settings.model_path, settings.threads, settings.providers)
     return ReliabilityNode(settings, transport, est)

@@ -8,8 +8,8 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from glareguard.bus.settings import BusSettings
-from schemas.codec import DEFAULT_MAX_BYTES
-from schemas.messages import ROBOT_ID_PATTERN
+from glareguard.schemas.codec import DEFAULT_MAX_BYTES
+from glareguard.schemas.messages import ROBOT_ID_PATTERN
 
 
 class ReliabilityServiceSettings(BaseModel):

@@ -25,7 +25,7 @@ from PIL import Image
 
 from glareguard.errors import RecordingError
 from glareguard.recording.tum import check_depth_mode
-from services.reliability.estimator import ReliabilityEstimator
+from glareguard.services.reliability.estimator import ReliabilityEstimator
 
 F32 = npt.NDArray[np.float32]
 

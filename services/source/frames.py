@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from glareguard.camera import Intrinsics
 from glareguard.errors import ServiceError
-from services.source.settings import (
+from glareguard.services.source.settings import (
     RealSenseSettings,
     RecordingSourceSettings,
     SimSourceSettings,
@@ -182,7 +182,7 @@ def make_provider(settings: SourceSettings) -> FrameProvider:
     if settings.kind == "recording":
         return RecordingProvider(settings.recording)
     if settings.kind in ("bag", "mcap"):
-        from services.source.replay import BagProvider, McapReplayProvider
+        from glareguard.services.source.replay import BagProvider, McapReplayProvider
 
         path = settings.recording.path
         if path is None:

@@ -16,10 +16,10 @@ import time
 
 from glareguard.bus.service import ServiceBase
 from glareguard.bus.transport import Transport
-from schemas import codec, keys
-from schemas.messages import Costmap, RgbdFrame
-from services.source.frames import FrameProvider, SourceFrame
-from services.source.settings import SourceSettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, RgbdFrame
+from glareguard.services.source.frames import FrameProvider, SourceFrame
+from glareguard.services.source.settings import SourceSettings
 
 
 class SourceNode:
@@ -139,7 +139,7 @@ class SourceNode:
 
 def build(settings: SourceSettings, transport: Transport) -> SourceNode:
     """The service runtime's entry: open the frame provider (its errors name the input) and the node."""
-    from services.source.frames import make_provider
+    from glareguard.services.source.frames import make_provider
 
     provider = make_provider(settings)
     try:

@@ -17,9 +17,9 @@ from glareguard.camera import Intrinsics
 from glareguard.errors import RecordingError
 from glareguard.interop.bags import BagPlan, BagReader, intrinsics_of, iter_frames, plan_import
 from glareguard.interop.busmcap import BUS_ENCODING, iter_bus_messages
-from schemas import codec
-from schemas.messages import RgbdFrame
-from services.source.frames import SourceFrame
+from glareguard.schemas import codec
+from glareguard.schemas.messages import RgbdFrame
+from glareguard.services.source.frames import SourceFrame
 
 
 def is_bag(path: Path) -> bool:

@@ -68,7 +68,7 @@ def _tiny_model(folder: Path) -> Path:
 @pytest.fixture(scope="session")
 def model_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """``$GLAREGUARD_TEST_MODEL``, else the shipped DRM-Net, else a tiny stand-in with its contract."""
-    from services.reliability.model_file import DEFAULT_MODEL_PATH
+    from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH
 
     model = Path(os.environ.get("GLAREGUARD_TEST_MODEL", str(DEFAULT_MODEL_PATH)))
     return model if model.is_file() else _tiny_model(tmp_path_factory.mktemp("model"))

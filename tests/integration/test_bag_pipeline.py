@@ -9,9 +9,9 @@ import pytest
 from glareguard.bus import BusSettings
 from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.launch.supervisor import Supervisor, UpOptions
-from schemas import codec, keys
-from schemas.messages import Costmap
-from services.source.replay import source_kind
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap
+from glareguard.services.source.replay import source_kind
 from tests.integration import _rosbag_factory as bags
 from tests.integration.conftest import free_port, wait_for
 

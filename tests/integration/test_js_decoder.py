@@ -16,10 +16,10 @@ import pytest
 from glareguard.bus import BusSettings, Sample
 from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.camera import D435_848x480
-from schemas import codec, keys
-from schemas.messages import Costmap, Header, ReliabilityMap, RgbdFrame
-from services.fusion.node import FusionNode
-from services.fusion.node_settings import FusionServiceSettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Header, ReliabilityMap, RgbdFrame
+from glareguard.services.fusion.node import FusionNode
+from glareguard.services.fusion.node_settings import FusionServiceSettings
 from tests.integration.conftest import wait_for
 
 JS = Path(__file__).resolve().parents[1] / "js"

@@ -11,10 +11,10 @@ import numpy as np
 from glareguard.bus import BusSettings
 from glareguard.bus.service import ServiceBase
 from glareguard.bus.zenoh_transport import ZenohTransport
-from schemas import codec, keys
-from schemas.messages import Costmap, Header
-from services.monitor.node import MonitorNode
-from services.monitor.settings import MonitorSettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Header
+from glareguard.services.monitor.node import MonitorNode
+from glareguard.services.monitor.settings import MonitorSettings
 from tests.integration.conftest import free_port, wait_for
 from tests.unit.services.test_monitor_metrics import value
 

@@ -20,8 +20,8 @@ import pytest
 from glareguard.bus import BusSettings
 from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.launch.supervisor import Supervisor, UpOptions
-from schemas import codec, keys
-from schemas.messages import Costmap
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap
 from tests.integration.conftest import free_port, wait_for
 
 RID = "itest"

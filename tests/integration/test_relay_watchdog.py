@@ -11,8 +11,8 @@ from glareguard.bus import MemoryTransport
 from glareguard.ros import messages as m
 from glareguard.ros.bridge import SPEED_LIMIT, RmwTopicChecker, RosBridge, open_session, zenoh_config
 from glareguard.ros.settings import RosSettings
-from schemas import codec, keys
-from services.relay.node import BusRelay
+from glareguard.schemas import codec, keys
+from glareguard.services.relay.node import BusRelay
 from tests.integration.conftest import free_port, wait_for
 from tests.integration.test_ros_relay import ROBOT, _costmap, _slowdown
 

@@ -144,8 +144,8 @@ def test_bag_replays_through_fusion_to_a_ros_costmap(tmp_path: Path) -> None:
     """Bag -> import -> recording reader -> CostmapEngine -> OccupancyGrid CDR: the wall is lethal."""
     from glareguard.recording import read_recording
     from glareguard.ros import messages as m
-    from services.fusion.engine import CostmapEngine
-    from services.fusion.settings import FusionSettings
+    from glareguard.services.fusion.engine import CostmapEngine
+    from glareguard.services.fusion.settings import FusionSettings
 
     bag = f.write_bag(tmp_path / "bag", storage="mcap", frames=8)
     import_bag(bag, tmp_path / "rec")

@@ -14,8 +14,8 @@ from glareguard.bus import BusSettings
 from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.ros import messages as m
 from glareguard.ros.bridge import OCCUPANCY_GRID, RmwTopicChecker, open_session, zenoh_config
-from schemas import codec, keys
-from schemas.messages import Costmap, Header, Heartbeat
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Header, Heartbeat
 from tests.integration import _rosbag_factory as f
 
 CLI = [sys.executable, "-m", "glareguard"]

@@ -20,9 +20,9 @@ from glareguard.ros.bridge import (
     zenoh_config,
 )
 from glareguard.ros.settings import RosSettings
-from schemas import codec, keys
-from schemas.messages import Costmap, Header, ReliabilityMap, SlowdownTrigger
-from services.relay.node import BusRelay
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Header, ReliabilityMap, SlowdownTrigger
+from glareguard.services.relay.node import BusRelay
 
 TIMEOUT_S = 10.0
 ROBOT = "r1"

@@ -11,10 +11,16 @@ from glareguard.bus import MemoryTransport
 from glareguard.camera import Intrinsics
 from glareguard.errors import RecordingError
 from glareguard.interop.foxglove_view import FoxgloveView
-from schemas import codec, keys
-from schemas.messages import Header, RgbdFrame
-from services.relay.node import BusRelay
-from services.source.replay import BagProvider, McapReplayProvider, has_bus_messages, is_bag, source_kind
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Header, RgbdFrame
+from glareguard.services.relay.node import BusRelay
+from glareguard.services.source.replay import (
+    BagProvider,
+    McapReplayProvider,
+    has_bus_messages,
+    is_bag,
+    source_kind,
+)
 from tests.integration import _rosbag_factory as f
 
 

@@ -83,7 +83,7 @@ def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     cam = partial / "camera.yaml"
     cam.write_text("\n".join(ln for ln in cam.read_text().splitlines() if not ln.strip().startswith("image_width")))
     truncated = root / "truncated.onnx"
-    from services.reliability.model_file import DEFAULT_MODEL_PATH
+    from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH
 
     truncated.write_bytes(DEFAULT_MODEL_PATH.read_bytes()[:5000])
     return {"good": good, "corrupt": corrupt, "eight": eight, "partial": partial, "model": truncated}

@@ -21,7 +21,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from services.fusion.hysteresis import next_state
+from glareguard.services.fusion.hysteresis import next_state
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

@@ -11,8 +11,8 @@ import numpy as np
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.bus.service import ServiceBase
 from glareguard.deploy.watch import RobotStats, Watcher, fleet_rows, read_stats, run_watch, write_atomic
-from schemas import codec, keys
-from schemas.messages import Costmap, Header, SlowdownTrigger
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Header, SlowdownTrigger
 
 
 def costmap(rid: str, seq: int, stamp_ns: int) -> Costmap:

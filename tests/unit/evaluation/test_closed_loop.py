@@ -47,8 +47,8 @@ def _perception(frames_per_step):
     from glareguard.camera import D435_848x480
     from glareguard.evaluation.perception import SimPerception, scene_fusion_settings
     from glareguard.evaluation.scenes import build_scene
-    from services.fusion.engine import CostmapEngine
-    from services.fusion.settings import FusionSettings
+    from glareguard.services.fusion.engine import CostmapEngine
+    from glareguard.services.fusion.settings import FusionSettings
 
     scene, profile = build_scene("window", 0, "L0")
     intr = D435_848x480.scaled(106, 60)

@@ -67,7 +67,7 @@ def test_run_writes_report(tmp_path, monkeypatch):
         def setup(self):
             pass
 
-    monkeypatch.setattr("services.reliability.estimator.ReliabilityEstimator", Est)
+    monkeypatch.setattr("glareguard.services.reliability.estimator.ReliabilityEstimator", Est)
     monkeypatch.setattr(ds, "resolve_model", lambda m: m)
     rec = _recording(tmp_path)
     res = run_dataset_evaluation([rec], tmp_path / "out", None, "glareguard eval --dataset rec")

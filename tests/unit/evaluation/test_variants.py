@@ -3,9 +3,9 @@ import pytest
 
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError
-from services.fusion.engine import CostmapEngine
-from services.fusion.rules import RATE, UPDATE_RULES, VARIANTS
-from services.fusion.settings import FusionSettings, GridSettings, RgfSettings
+from glareguard.services.fusion.engine import CostmapEngine
+from glareguard.services.fusion.rules import RATE, UPDATE_RULES, VARIANTS
+from glareguard.services.fusion.settings import FusionSettings, GridSettings, RgfSettings
 
 
 def VariantEngine(fs: FusionSettings, k: Intrinsics, variant: str) -> CostmapEngine:

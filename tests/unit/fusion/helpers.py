@@ -8,8 +8,8 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.camera import Intrinsics
+from glareguard.services.fusion.settings import FusionSettings
 from glareguard.settings import load_settings
-from services.fusion.settings import FusionSettings
 
 # Optical axis through the centre of pixel (u=8, v=6).
 TINY = Intrinsics(width=16, height=12, fx=10.0, fy=10.0, cx=8.0, cy=6.0, depth_scale=1000.0)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from glareguard.errors import InputError
-from services.fusion.engine import METHODS, CostmapEngine
-from services.fusion.filters import TemporalRejection
+from glareguard.services.fusion.engine import METHODS, CostmapEngine
+from glareguard.services.fusion.filters import TemporalRejection
 
 from .helpers import TINY, level_pose, small_settings
 

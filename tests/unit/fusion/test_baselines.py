@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from services.fusion.baselines.median import median_filter_depth
-from services.fusion.baselines.temporal import TemporalFilter
-from services.fusion.engine import CostmapEngine
+from glareguard.services.fusion.baselines.median import median_filter_depth
+from glareguard.services.fusion.baselines.temporal import TemporalFilter
+from glareguard.services.fusion.engine import CostmapEngine
 
 from .helpers import TINY, level_pose, single_pixel, small_settings
 

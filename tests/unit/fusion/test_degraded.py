@@ -3,9 +3,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.fusion.degraded import DegradedMonitor
-from services.fusion.engine import CostmapEngine
-from services.fusion.settings import DegradedSettings
+from glareguard.services.fusion.degraded import DegradedMonitor
+from glareguard.services.fusion.engine import CostmapEngine
+from glareguard.services.fusion.settings import DegradedSettings
 
 from .helpers import TINY, level_pose, small_settings
 

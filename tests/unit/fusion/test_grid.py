@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.fusion.engine import CostmapEngine
-from services.fusion.grid import RollingGrid
+from glareguard.services.fusion.engine import CostmapEngine
+from glareguard.services.fusion.grid import RollingGrid
 
 from .helpers import TINY, level_pose, single_pixel, small_settings
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.fusion.hysteresis import apply_hysteresis, next_state
+from glareguard.services.fusion.hysteresis import apply_hysteresis, next_state
 
 
 @pytest.mark.parametrize(

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from services.fusion.inflation import Inflater, inflate_numpy, radius_cells
-from services.fusion.settings import InflationSettings
+from glareguard.services.fusion.inflation import Inflater, inflate_numpy, radius_cells
+from glareguard.services.fusion.settings import InflationSettings
 
 CFG = InflationSettings()
 RES = 0.05

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from services.fusion.engine import METHODS, CostmapEngine
+from glareguard.services.fusion.engine import METHODS, CostmapEngine
 
 from .helpers import TINY, level_pose, small_settings
 

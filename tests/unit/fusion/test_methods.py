@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.fusion.engine import METHOD_TABLE, METHODS, CostmapEngine
-from services.fusion.filters import PassThrough, SpatialMedian, TemporalRejection
-from services.fusion.integrators import RgfIntegrator, TsdfIntegrator
+from glareguard.services.fusion.engine import METHOD_TABLE, METHODS, CostmapEngine
+from glareguard.services.fusion.filters import PassThrough, SpatialMedian, TemporalRejection
+from glareguard.services.fusion.integrators import RgfIntegrator, TsdfIntegrator
 
 from .helpers import TINY, level_pose, small_settings
 

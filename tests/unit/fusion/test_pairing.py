@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from services.fusion.pairing import FramePairing, Released
+from glareguard.services.fusion.pairing import FramePairing, Released
 
 PERIOD_NS = 33_333_333  # 30 Hz
 

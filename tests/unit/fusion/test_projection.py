@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.fusion.projection import backproject, classify_endpoints, valid_mask
-from services.fusion.settings import FusionSettings
+from glareguard.services.fusion.projection import backproject, classify_endpoints, valid_mask
+from glareguard.services.fusion.settings import FusionSettings
 
 from .helpers import TINY, level_pose
 

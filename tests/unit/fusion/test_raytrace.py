@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.fusion.raytrace import ray_cells, trace_ray
+from glareguard.services.fusion.raytrace import ray_cells, trace_ray
 
 
 def _traced(r0: int, c0: int, r1: int, c1: int, include_end: bool, size: int = 12) -> set[tuple[int, int]]:

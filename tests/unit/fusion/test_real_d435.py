@@ -11,8 +11,8 @@ from PIL import Image
 
 from glareguard.bench.fusion import oracle_reliability
 from glareguard.camera import Intrinsics
-from services.fusion.engine import METHODS, CostmapEngine
-from services.fusion.settings import FusionSettings
+from glareguard.services.fusion.engine import METHODS, CostmapEngine
+from glareguard.services.fusion.settings import FusionSettings
 
 DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "real" / "cleargrasp-d435"
 pytestmark = pytest.mark.skipif(not (DATA / "depth").is_dir(), reason="shared real D435 frames not present")

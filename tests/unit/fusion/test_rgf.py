@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.fusion.engine import CostmapEngine
+from glareguard.services.fusion.engine import CostmapEngine
 
 from .helpers import TINY, level_pose, single_pixel, small_settings
 

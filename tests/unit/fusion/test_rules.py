@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from glareguard.errors import ConfigError, InputError
-from services.fusion.engine import METHODS, CostmapEngine
-from services.fusion.rules import (
+from glareguard.services.fusion.engine import METHODS, CostmapEngine
+from glareguard.services.fusion.rules import (
     KERNEL_EXTERNAL,
     PAPER,
     RATE,
@@ -25,7 +25,7 @@ from services.fusion.rules import (
     paper_step,
     rate_step,
 )
-from services.fusion.settings import FusionSettings, RgfRule
+from glareguard.services.fusion.settings import FusionSettings, RgfRule
 
 from .helpers import TINY, small_settings
 from .test_kernels import _frames

@@ -3,8 +3,8 @@ from __future__ import annotations
 import pytest
 
 from glareguard.errors import ConfigError
+from glareguard.services.fusion.settings import FusionSettings
 from glareguard.settings import load_settings
-from services.fusion.settings import FusionSettings
 
 
 def test_defaults_are_table_ii() -> None:

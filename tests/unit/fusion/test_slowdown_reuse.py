@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.fusion.reuse import MapReuse, pose_change
-from services.fusion.slowdown import SlowdownPolicy
+from glareguard.services.fusion.reuse import MapReuse, pose_change
+from glareguard.services.fusion.slowdown import SlowdownPolicy
 
 
 def test_causes_in_order_of_severity() -> None:

@@ -13,9 +13,9 @@ import pytest
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.ros import messages as rosmsg
 from glareguard.ros.bridge import RosBridge
-from schemas import codec, keys
-from schemas.messages import Costmap, Header, SlowdownTrigger
-from services.relay.node import BusRelay, RelaySettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Header, SlowdownTrigger
+from glareguard.services.relay.node import BusRelay, RelaySettings
 
 RID = "r1"
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from glareguard.errors import InputError, ModelError
-from services.reliability.estimator import ReliabilityEstimator, infer, postprocess, preprocess
-from services.reliability.model_file import ModelMetadata
+from glareguard.services.reliability.estimator import ReliabilityEstimator, infer, postprocess, preprocess
+from glareguard.services.reliability.model_file import ModelMetadata
 
 from .conftest import make_model
 

@@ -11,8 +11,8 @@ from PIL import Image
 from glareguard.camera import Intrinsics
 from glareguard.recording import write_recording
 from glareguard.recording.tum import RecordingFrame
+from glareguard.services.reliability.estimator import ReliabilityEstimator
 from glareguard.training.evaluate import evaluate_real, evaluate_sequences, local_std
-from services.reliability.estimator import ReliabilityEstimator
 
 
 def test_local_std_by_hand() -> None:

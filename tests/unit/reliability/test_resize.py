@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from glareguard.errors import InputError
-from services.reliability.resize import resize_bilinear, resize_nearest
+from glareguard.services.reliability.resize import resize_bilinear, resize_nearest
 
 
 def test_nearest_picks_half_pixel_centres() -> None:
@@ -59,7 +59,7 @@ def test_bad_target_size() -> None:
 def test_the_2d_kernel_gives_the_numpy_blend_bit_for_bit(
     shape: tuple[int, int], size: tuple[int, int]
 ) -> None:
-    from services.reliability.resize import _linear_taps
+    from glareguard.services.reliability.resize import _linear_taps
 
     img = np.random.default_rng(1).random(shape).astype(np.float32)
     r0, r1, wr = _linear_taps(shape[0], size[0])

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from services.reliability.resize import resize_bilinear
+from glareguard.services.reliability.resize import resize_bilinear
 
 
 @pytest.mark.parametrize(

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from services.reliability.estimator import ReliabilityEstimator
-from services.reliability.score_dataset import read_list, score_dataset
+from glareguard.services.reliability.estimator import ReliabilityEstimator
+from glareguard.services.reliability.score_dataset import read_list, score_dataset
 
 
 def _dataset(root: Path) -> Path:

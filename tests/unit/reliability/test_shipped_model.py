@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 
-from services.reliability.estimator import ReliabilityEstimator
-from services.reliability.model_file import DEFAULT_MODEL_PATH, read_metadata
+from glareguard.services.reliability.estimator import ReliabilityEstimator
+from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH, read_metadata
 
 
 def test_shipped_model_has_metadata_and_card() -> None:

@@ -10,10 +10,10 @@ import pytest
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.deploy.acl import ROLES
 from glareguard.launch.registry import SERVICES
-from schemas import keys
-from schemas.channels import CHANNELS, SERVICE, publications_of, subscriptions_of
-from schemas.generate import asyncapi
-from schemas.messages import SERVICE_NAMES
+from glareguard.schemas import keys
+from glareguard.schemas.channels import CHANNELS, SERVICE, publications_of, subscriptions_of
+from glareguard.schemas.generate import asyncapi
+from glareguard.schemas.messages import SERVICE_NAMES
 
 RID = "r1"
 PER_SERVICE = ("status", "alive")
@@ -73,29 +73,29 @@ def _built(service: str) -> Recording:
     hub = MemoryHub()
     bus = Recording(hub)
     if service == "fusion":
-        from services.fusion.node import FusionNode
-        from services.fusion.node_settings import FusionServiceSettings
+        from glareguard.services.fusion.node import FusionNode
+        from glareguard.services.fusion.node_settings import FusionServiceSettings
 
         FusionNode(FusionServiceSettings(robot_id=RID, warmup=False), bus)
     elif service == "reliability":
-        from services.reliability.node import ReliabilityNode
-        from services.reliability.node_settings import ReliabilityServiceSettings
+        from glareguard.services.reliability.node import ReliabilityNode
+        from glareguard.services.reliability.node_settings import ReliabilityServiceSettings
         from tests.unit.services.fakes import FakeEstimator
 
         ReliabilityNode(ReliabilityServiceSettings(robot_id=RID, warmup=False), bus, FakeEstimator())
     elif service == "source":
-        from services.source.node import SourceNode
-        from services.source.settings import SourceSettings
+        from glareguard.services.source.node import SourceNode
+        from glareguard.services.source.settings import SourceSettings
         from tests.unit.services.test_source_node import Counting
 
         SourceNode(SourceSettings(robot_id=RID), bus, Counting(n=1))
     elif service == "compactor":
-        from services.compactor.node import CompactorNode, CompactorSettings
+        from glareguard.services.compactor.node import CompactorNode, CompactorSettings
 
         CompactorNode(CompactorSettings(robot_id=RID), bus)
     elif service == "monitor":
-        from services.monitor.node import MonitorNode
-        from services.monitor.settings import MonitorSettings
+        from glareguard.services.monitor.node import MonitorNode
+        from glareguard.services.monitor.settings import MonitorSettings
 
         MonitorNode(MonitorSettings(robot_id=RID), bus)
     return bus
@@ -128,7 +128,7 @@ def test_the_lists_of_service_names_derive_from_the_registry() -> None:
     from glareguard.deploy.harness import ROBOT_SERVICES as HARNESS
     from glareguard.deploy.zenoh_config import ROBOT_SERVICES as USERS
     from glareguard.launch.registry import START_ORDER
-    from services.monitor.settings import MonitorSettings
+    from glareguard.services.monitor.settings import MonitorSettings
 
     assert HARNESS == ("fusion", "reliability", "source")
     assert set(USERS) == {"source", "reliability", "fusion", "compactor"}

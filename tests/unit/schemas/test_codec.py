@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from glareguard.camera import Intrinsics
 from glareguard.errors import SchemaError
-from schemas import (
+from glareguard.schemas import (
     Costmap,
     Header,
     Heartbeat,
@@ -22,7 +22,7 @@ from schemas import (
     decode,
     encode,
 )
-from schemas.codec import peek
+from glareguard.schemas.codec import peek
 
 K = Intrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=4.0, cy=3.0, depth_scale=1000.0)
 

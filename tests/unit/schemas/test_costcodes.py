@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from glareguard.errors import InputError
-from schemas.costcodes import costs_to_occupancy_grid
+from glareguard.schemas.costcodes import costs_to_occupancy_grid
 
 
 @pytest.mark.parametrize(

@@ -12,10 +12,10 @@ import pytest
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.deploy.watch import Watcher
 from glareguard.errors import SchemaError
-from schemas import codec
-from schemas.encoding import MAGIC, compress, costmap_key, decompress, payload_of
-from schemas.messages import Costmap, Header
-from services.compactor.node import CompactRelay
+from glareguard.schemas import codec
+from glareguard.schemas.encoding import MAGIC, compress, costmap_key, decompress, payload_of
+from glareguard.schemas.messages import Costmap, Header
+from glareguard.services.compactor.node import CompactRelay
 
 
 def costmap(seq: int, rows: int = 240) -> Costmap:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import yaml
 
-from schemas import keys
-from schemas.generate import SCHEMA_DIR, drift, render, write
+from glareguard.schemas import keys
+from glareguard.schemas.generate import SCHEMA_DIR, drift, render, write
 
 
 def test_committed_documents_match_the_models() -> None:

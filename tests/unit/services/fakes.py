@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError
-from schemas.messages import Header, ReliabilityMap, RgbdFrame
+from glareguard.schemas.messages import Header, ReliabilityMap, RgbdFrame
 
 K = Intrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=4.0, cy=3.0, depth_scale=1000.0)
 RID = "r1"

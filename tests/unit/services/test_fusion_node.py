@@ -9,10 +9,10 @@ from typing import Any
 import pytest
 
 from glareguard.bus import MemoryHub, MemoryTransport
-from schemas import codec, keys
-from schemas.messages import Costmap, Heartbeat, SlowdownTrigger
-from services.fusion.node import FusionNode
-from services.fusion.node_settings import FusionServiceSettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Heartbeat, SlowdownTrigger
+from glareguard.services.fusion.node import FusionNode
+from glareguard.services.fusion.node_settings import FusionServiceSettings
 from tests.unit.services.fakes import RID, FakeEngine, frame, rmap
 
 
@@ -306,7 +306,7 @@ def test_lossless_pairing_waits_for_the_map_until_the_reliability_timeout() -> N
 
 
 def test_warm_up_compiles_the_real_engine_before_the_first_frame() -> None:
-    from services.fusion.node import default_engine, warm_up
+    from glareguard.services.fusion.node import default_engine, warm_up
 
     settings = FusionServiceSettings(robot_id=RID)
     t0 = time.perf_counter()

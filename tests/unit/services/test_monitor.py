@@ -12,12 +12,12 @@ import pytest
 
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.bus.service import ServiceBase
-from schemas import codec, keys
-from schemas.messages import Costmap, Header, ReliabilityMap, SlowdownTrigger
-from services.monitor.app import create_app
-from services.monitor.latency import LatencyWindow
-from services.monitor.node import MonitorNode
-from services.monitor.settings import MonitorSettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Header, ReliabilityMap, SlowdownTrigger
+from glareguard.services.monitor.app import create_app
+from glareguard.services.monitor.latency import LatencyWindow
+from glareguard.services.monitor.node import MonitorNode
+from glareguard.services.monitor.settings import MonitorSettings
 
 RID = "r1"
 

@@ -6,11 +6,11 @@ import json
 
 import pytest
 
-from services.monitor.app import create_app
-from services.monitor.dashboard import DASHBOARD_HTML
-from services.monitor.demo import DemoFeeder
-from services.monitor.settings import MonitorSettings
-from services.monitor.state import FleetState
+from glareguard.services.monitor.app import create_app
+from glareguard.services.monitor.dashboard import DASHBOARD_HTML
+from glareguard.services.monitor.demo import DemoFeeder
+from glareguard.services.monitor.settings import MonitorSettings
+from glareguard.services.monitor.state import FleetState
 from tests.unit.services.test_monitor import get
 
 

@@ -12,12 +12,12 @@ from pydantic import ValidationError
 
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.bus.service import ServiceBase
-from schemas import codec, keys
-from schemas.messages import Costmap, Header, SlowdownTrigger
-from services.monitor.app import create_app
-from services.monitor.node import MonitorNode
-from services.monitor.settings import MonitorSettings
-from services.monitor.state import FleetState, MonitorState
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import Costmap, Header, SlowdownTrigger
+from glareguard.services.monitor.app import create_app
+from glareguard.services.monitor.node import MonitorNode
+from glareguard.services.monitor.settings import MonitorSettings
+from glareguard.services.monitor.state import FleetState, MonitorState
 from tests.unit.services.test_monitor import get
 from tests.unit.services.test_monitor_metrics import value
 

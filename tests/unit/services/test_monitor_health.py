@@ -11,10 +11,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from schemas.messages import Costmap, Header, Heartbeat, SlowdownReason, SlowdownTrigger
-from services.monitor.app import create_app
-from services.monitor.settings import MonitorSettings
-from services.monitor.state import REASONS, FleetState, MonitorState
+from glareguard.schemas.messages import Costmap, Header, Heartbeat, SlowdownReason, SlowdownTrigger
+from glareguard.services.monitor.app import create_app
+from glareguard.services.monitor.settings import MonitorSettings
+from glareguard.services.monitor.state import REASONS, FleetState, MonitorState
 from tests.unit.services.test_monitor import get
 
 RID = "r1"

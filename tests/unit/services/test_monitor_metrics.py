@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
-from schemas.messages import Costmap, Header, SlowdownTrigger
-from services.monitor.app import create_app
-from services.monitor.metrics import exposition
-from services.monitor.settings import MonitorSettings
-from services.monitor.state import REASONS, FleetState
+from glareguard.schemas.messages import Costmap, Header, SlowdownTrigger
+from glareguard.services.monitor.app import create_app
+from glareguard.services.monitor.metrics import exposition
+from glareguard.services.monitor.settings import MonitorSettings
+from glareguard.services.monitor.state import REASONS, FleetState
 from tests.unit.services.test_monitor import get
 from tests.unit.services.test_monitor_health import beat, make_costmap
 

@@ -11,9 +11,9 @@ import numpy.typing as npt
 import pytest
 from PIL import Image
 
-from services.monitor import render
-from services.monitor.app import create_app
-from services.monitor.render import (
+from glareguard.services.monitor import render
+from glareguard.services.monitor.app import create_app
+from glareguard.services.monitor.render import (
     COST_LUT,
     HEADER_RGB,
     LEGEND,
@@ -25,8 +25,8 @@ from services.monitor.render import (
     scale_bar_m,
     world_to_px,
 )
-from services.monitor.settings import MonitorSettings
-from services.monitor.state import MonitorState
+from glareguard.services.monitor.settings import MonitorSettings
+from glareguard.services.monitor.state import MonitorState
 from tests.unit.services.test_monitor import get
 from tests.unit.services.test_monitor_health import make_costmap
 

@@ -6,10 +6,10 @@ import msgpack
 import numpy as np
 
 from glareguard.bus import MemoryHub, MemoryTransport
-from schemas import codec, keys
-from schemas.messages import ReliabilityMap
-from services.reliability.node import ReliabilityNode
-from services.reliability.node_settings import ReliabilityServiceSettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import ReliabilityMap
+from glareguard.services.reliability.node import ReliabilityNode
+from glareguard.services.reliability.node_settings import ReliabilityServiceSettings
 from tests.unit.services.fakes import RID, FakeEstimator, frame
 
 

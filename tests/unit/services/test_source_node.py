@@ -12,11 +12,11 @@ import pytest
 
 from glareguard.bus import MemoryTransport
 from glareguard.errors import ServiceError
-from schemas import codec, keys
-from schemas.messages import RgbdFrame
-from services.source.frames import RealSenseProvider, RecordingProvider, SourceFrame
-from services.source.node import SourceNode
-from services.source.settings import RealSenseSettings, RecordingSourceSettings, SourceSettings
+from glareguard.schemas import codec, keys
+from glareguard.schemas.messages import RgbdFrame
+from glareguard.services.source.frames import RealSenseProvider, RecordingProvider, SourceFrame
+from glareguard.services.source.node import SourceNode
+from glareguard.services.source.settings import RealSenseSettings, RecordingSourceSettings, SourceSettings
 from tests.unit.services.fakes import RID, K
 
 REAL = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "real" / "cleargrasp-d435"
@@ -89,7 +89,7 @@ def test_recording_needs_a_path_and_realsense_needs_the_extra(monkeypatch: pytes
 
 
 def test_lossless_flow_keeps_at_most_the_window_ahead_of_the_costmaps() -> None:
-    from schemas.messages import Costmap
+    from glareguard.schemas.messages import Costmap
 
     hub_bus = MemoryTransport()
     frames = hub_bus.subscribe(keys.rgbd(RID), capacity=100)

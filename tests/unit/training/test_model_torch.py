@@ -59,8 +59,8 @@ def test_concat_free_fold_is_exact() -> None:
 
 
 def test_export_parity_and_estimator(tmp_path: Path) -> None:
+    from glareguard.services.reliability.estimator import ReliabilityEstimator, preprocess
     from glareguard.training.export import export_model
-    from services.reliability.estimator import ReliabilityEstimator, preprocess
 
     torch.manual_seed(1)
     m = _random_bn(DRMNet(5))

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.append(str(Path(__file__).resolve().parents[4]))  # tests.unit.fusion.helpers
-import services.fusion.variants as V
-from services.fusion.engine import CostmapEngine
-from services.fusion.variants import VariantEngine
+import glareguard.services.fusion.variants as V
+from glareguard.services.fusion.variants import VariantEngine
+
+from glareguard.services.fusion.engine import CostmapEngine
 from tests.unit.fusion.helpers import TINY, level_pose, small_settings
 
 assert V.__file__.startswith("/tmp/v_base"), V.__file__

@@ -43,8 +43,9 @@ def test_require_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_services_and_up_import_without_any_extra() -> None:
     proc = _run(
-        "import services.source.node, services.reliability.node, services.fusion.node\n"
-        "import services.monitor.node, services.monitor.app, services.compactor.node\n"
+        "import glareguard.services.source.node, glareguard.services.reliability.node\n"
+        "import glareguard.services.fusion.node, glareguard.services.compactor.node\n"
+        "import glareguard.services.monitor.node, glareguard.services.monitor.app\n"
         "import glareguard.launch.supervisor, glareguard.launch.service, glareguard.cli.services_cmd\n"
         "from glareguard.cli.app import _register_all\n"
         "_register_all()\n"

@@ -30,10 +30,17 @@ app.add_typer(bench_app, name="bench")
 _COMMAND_MODULES: tuple[str, ...] = ("glareguard.cli.drm_cmd", "glareguard.cli.deploy_cmd", "glareguard.cli.services_cmd", "glareguard.cli.fusion_cmd", "glareguard.cli.ros_cmd", "glareguard.cli.eval_cmd", "glareguard.cli.sim_cmd")
 
 
+_registered: set[str] = set()
+
+
 def _register_all() -> None:
+    """Add every module's commands, once per process (so main() can be called again, as tests do)."""
     for name in _COMMAND_MODULES:
+        if name in _registered:
+            continue
         module = importlib.import_module(name)
         module.register(app, bench_app)
+        _registered.add(name)
 
 
 def check_positive(**options: float) -> None:

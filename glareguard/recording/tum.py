@@ -122,11 +122,14 @@ def write_recording(
 
     All frames must agree on which optional parts (rgb, depth_gt, pose) they carry. ``info`` goes to
     ``info.yaml`` (e.g. scene, glare level, seed). ``progress(i)`` is called after each frame.
-    Raises ``RecordingError`` if ``path`` exists (unless ``overwrite``) or cannot be written, and
+    Raises ``RecordingError`` if ``path`` exists (unless ``overwrite``; a file there is never replaced)
+    or cannot be written, and
     ``InputError`` for malformed frames; either way nothing is left under ``path``.
     """
     out = Path(path)
-    if out.exists() and not overwrite and (not out.is_dir() or any(out.iterdir())):
+    if out.exists() and not out.is_dir():  # never replaced, even with overwrite: it is not a recording
+        raise RecordingError(f"output folder {out} exists and is not a folder")
+    if out.exists() and not overwrite and any(out.iterdir()):
         raise RecordingError(f"output folder {out} already exists and is not empty (use overwrite)")
     parent = out.parent if str(out.parent) else Path(".")
     tmp = parent / f".{out.name}.partial-{os.getpid()}"
@@ -140,7 +143,7 @@ def write_recording(
     try:
         _write_into(tmp, intrinsics, frames, reference_map, info, progress)
         if out.exists():
-            shutil.rmtree(out) if out.is_dir() else out.unlink()
+            shutil.rmtree(out)
         tmp.rename(out)
     except OSError as exc:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -30,11 +30,13 @@ def test_sim_refuses_non_positive_sizes_and_counts(
     assert not out.exists()
 
 
-def test_sim_refuses_out_that_is_a_file(cli: Cli, tmp_path: Path) -> None:
+@pytest.mark.parametrize("overwrite", [[], ["--overwrite"]])
+def test_sim_refuses_out_that_is_a_file(cli: Cli, tmp_path: Path, overwrite: list[str]) -> None:
     blocker = tmp_path / "taken"
     blocker.write_text("x")
-    assert_refused(cli("sim", "--frames", "1", *SMALL, "--out", blocker), blocker)
-    assert blocker.read_text() == "x"
+    res = cli("sim", "--frames", "1", *SMALL, *overwrite, "--out", blocker)
+    assert_refused(res, blocker, "exists and is not a folder")
+    assert blocker.read_text() == "x"  # --overwrite replaces a recording, never a file
 
 
 @pytest.mark.parametrize("size", [["--width", "0", "--height", "24"], ["--width", "32", "--height", "-1"]])

@@ -12,7 +12,6 @@ from __future__ import annotations
 # numba caches this module's kernels in __pycache__ keyed by file name and source stamp; its payload
 # names the module's import path, so the module moving to glareguard.services changed this file too
 # (a cache written under the old path would not load).
-
 import numba
 import numpy as np
 import numpy.typing as npt

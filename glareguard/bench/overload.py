@@ -39,6 +39,8 @@ OPTIONS: dict[str, dict[str, list[str]]] = {
     "fuse": {"fusion": ["overload=fuse"]},
     "drop": {"fusion": ["overload=drop"]},
     "reuse": {"fusion": ["overload=reuse"]},
+    "fuse+2threads": {"fusion": ["overload=fuse"], "reliability": ["threads=2"]},
+    "drop+2threads": {"fusion": ["overload=drop"], "reliability": ["threads=2"]},
     "reuse+2threads": {"fusion": ["overload=reuse"], "reliability": ["threads=2"]},
 }
 

@@ -127,5 +127,5 @@ def build(settings: ReliabilityServiceSettings, transport: Transport) -> Reliabi
     """The service runtime's entry: load the model (``ModelError`` names the file) and the node."""
     from glareguard.services.reliability.estimator import ReliabilityEstimator
 
-    est = ReliabilityEstimator(settings.model_path, settings.threads, settings.providers)
+    est = ReliabilityEstimator(settings.model_path, settings.inference_threads(), settings.providers)
     return ReliabilityNode(settings, transport, est)

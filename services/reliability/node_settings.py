@@ -18,7 +18,23 @@ class ReliabilityServiceSettings(BaseModel):
     robot_id: str = Field(default="robot", pattern=ROBOT_ID_PATTERN)
     bus: BusSettings = Field(default_factory=BusSettings)
     model_path: Path | None = Field(default=None, description="ONNX model; default: the shipped DRM-Net")
-    threads: int = Field(default=1, ge=1, description="ONNX Runtime intra-op threads")
+    threads: int = Field(
+        default=0,
+        ge=0,
+        le=64,
+        description="ONNX Runtime intra-op threads; 0: one per CPU core this process may run on, at most "
+        "4 (under CPU load more threads also win the reliability stage a fair share of the cores: "
+        "glareguard bench overload compares)",
+    )
+
+    def inference_threads(self) -> int:
+        """``threads``, with 0 resolved against the cores this process may use."""
+        if self.threads:
+            return self.threads
+        import os
+
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        return max(1, min(4, cores))
     providers: list[str] | None = Field(
         default=None, description="ONNX Runtime providers; default: best available"
     )

@@ -74,3 +74,11 @@ def test_warm_up_runs_the_model_before_the_first_frame() -> None:
     est = FakeEstimator()
     ReliabilityNode(ReliabilityServiceSettings(robot_id=RID), MemoryTransport(hub), est)
     assert est.set_up and est.calls == [(True, False), (True, True)]
+
+
+def test_threads_zero_follows_the_cores_this_process_may_use() -> None:
+    import os
+
+    cores = len(os.sched_getaffinity(0))
+    assert ReliabilityServiceSettings().inference_threads() == max(1, min(4, cores))
+    assert ReliabilityServiceSettings(threads=3).inference_threads() == 3

@@ -23,7 +23,7 @@ import numpy.typing as npt
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError
 from glareguard.services.fusion.baselines.gating import UnitReliability
-from glareguard.services.fusion.degraded import DegradedMonitor
+from glareguard.services.fusion.degraded import DegradedMonitor, path_gated_ratio
 from glareguard.services.fusion.filters import DepthFilter, PassThrough, SpatialMedian, TemporalRejection
 from glareguard.services.fusion.grid import RollingGrid
 from glareguard.services.fusion.inflation import Inflater, inflate_numpy
@@ -220,6 +220,8 @@ class CostmapEngine:
         n_pixels = depth.size
         if ungated:
             ratio = 1.0
+        elif self.settings.degraded.trigger == "path":
+            ratio = path_gated_ratio(depth, rel, pose, self.intrinsics, self.settings, check=False)
         else:
             ratio = self._degraded.ratio(counts.n_low_valid, counts.n_valid, counts.n_low_all, n_pixels)
         status = self._degraded.update(ratio)

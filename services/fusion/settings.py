@@ -13,6 +13,7 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
 RgfMode = Literal["weighted_gate", "weighted_only", "gate_only"]
 RgfRule = Literal["paper", "rate"]  # the names of services.fusion.rules.UPDATE_RULES
 DegradedDenominator = Literal["valid", "all"]
+DegradedTrigger = Literal["image", "path"]  # services.fusion.degraded
 # The engine's methods (engine.METHOD_TABLE composes each from a filter and an integrator) and backends.
 Method = Literal["drm_rgf", "validity_gating", "spatial_median", "temporal_rejection", "baseline_tsdf"]
 Backend = Literal["numba", "numpy"]
@@ -103,12 +104,28 @@ class InflationSettings(_Section):
 
 
 class DegradedSettings(_Section):
-    """Degraded sensing mode (Discussion C): EMA of the low-reliability ratio with on/off thresholds."""
+    """Degraded sensing mode (Discussion C): a per-frame ratio, EMA-smoothed, with on/off thresholds.
 
+    ``trigger`` picks the ratio (``services/fusion/degraded.py``): ``image``, the share of low-R
+    pixels in the frame (``denominator``), or ``path``, the share of the path cells ahead
+    (``path_length_m`` x 2 ``path_half_width_m``) whose obstacle evidence this frame came only from
+    pixels with R < tau_R. ``on_ratio`` / ``off_ratio`` are in the chosen trigger's ratio; the
+    defaults are the image trigger's (Discussion C). ``release_frames``: frames the smoothed ratio must
+    stay below ``off_ratio`` before the mode turns off. Measured settings: docs/degraded-mode.md.
+    """
+
+    trigger: DegradedTrigger = "image"
     alpha: float = Field(0.2, gt=0.0, le=1.0)
     on_ratio: float = Field(0.5, ge=0.0, le=1.0)
     off_ratio: float = Field(0.35, ge=0.0, le=1.0)
     denominator: DegradedDenominator = "valid"
+    # Frames the smoothed ratio must stay below off_ratio before the mode turns off (30 = 1 s at 30 FPS).
+    release_frames: int = Field(0, ge=0)
+    path_length_m: float = Field(1.2, gt=0.0, le=10.0)
+    path_half_width_m: float = Field(0.3, gt=0.0, le=5.0)
+    # The frame is subsampled to at most this many columns (same stride for rows) for the path
+    # trigger, so its counts mean the same at 848 x 480 as at the 424 x 240 it was calibrated on.
+    path_max_width_px: int = Field(424, ge=1)
 
     @model_validator(mode="after")
     def _ordered(self) -> DegradedSettings:

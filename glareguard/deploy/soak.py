@@ -31,8 +31,10 @@ from typing import Any
 from glareguard.deploy.harness import HarnessOptions, MultiHost, wait_until
 from glareguard.deploy.netns import HostPair
 from glareguard.extras import require
+from glareguard.launch.registry import ROBOT_PIPELINE
 
-SERVICES = ("robot-router", "source", "reliability", "fusion", "edge-router", "monitor")
+# the processes of a two-host deployment: the routers and the registry's robot pipeline and edge monitor
+SERVICES = ("robot-router", *reversed(ROBOT_PIPELINE), "edge-router", "monitor")
 
 
 @dataclass

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import time
-from typing import TypeVar
+from typing import Protocol, TypeVar
 
 from pydantic import BaseModel
 
@@ -94,3 +95,20 @@ class ServiceBase:
         """Announce a clean stop (the token goes when the transport closes)."""
         self.state = "stopping"
         self.heartbeat(force=True)
+
+
+class StepNode(Protocol):
+    """A node the runtime drives: ``step`` waits up to its timeout for input and handles it."""
+
+    base: ServiceBase
+
+    def step(self, timeout_s: float) -> object: ...
+
+
+def run_steps(node: StepNode, stop: threading.Event, timeout_s: float = 0.05) -> None:
+    """The loop the service runtime owns for step nodes: step, heartbeat, until ``stop``; then announce
+    the stop."""
+    while not stop.is_set():
+        node.step(timeout_s)
+        node.base.heartbeat()
+    node.base.stopping()

@@ -20,6 +20,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from glareguard.bus.service import run_steps
 from glareguard.errors import ConfigError, GlareguardError
 from glareguard.launch.registry import SERVICES, START_ORDER, ServiceSpec, spec
 from glareguard.settings import load_settings, origin_of, read_mapping
@@ -151,7 +152,13 @@ def run_service(
                 raise
             raise _start_error(s, settings, exc, key, config, items, origins) from exc
         try:
-            summary = node.run(stop)
+            # step nodes (fusion, reliability, compactor) get the runtime's loop; the others own theirs
+            # (the source paces itself, the monitor serves HTTP, the relay drives its sinks)
+            summary = None
+            if hasattr(node, "run"):
+                summary = node.run(stop)
+            else:
+                run_steps(node, stop)
         finally:
             close = getattr(node, "close", None)
             if close is not None:

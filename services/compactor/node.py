@@ -66,13 +66,11 @@ class CompactorNode:
         self.base.state = "ok"
         self.base.heartbeat(force=True)
 
-    def run(self, stop: threading.Event) -> None:
-        while not stop.is_set():
-            self.relay.pump(0.1)
-            r = self.relay
-            self.base.counters.update(relayed=r.relayed, bytes_in=r.bytes_in, bytes_out=r.bytes_out)
-            self.base.heartbeat()
-        self.base.stopping()
+    def step(self, timeout_s: float = 0.1) -> int:
+        n = self.relay.pump(timeout_s)
+        r = self.relay
+        self.base.counters.update(relayed=r.relayed, bytes_in=r.bytes_in, bytes_out=r.bytes_out)
+        return n
 
 
 def build(settings: CompactorSettings, transport: Transport) -> CompactorNode:

@@ -422,10 +422,6 @@ class FusionNode:
             self._latest_slowdown = payload
         self._slow_pub.put(payload)
 
-    def run(self, stop: threading.Event) -> None:
-        while not stop.is_set():
-            self.step(0.05)
-        self.base.stopping()
 
 
 def build(settings: FusionServiceSettings, transport: Transport) -> FusionNode:

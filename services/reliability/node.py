@@ -8,7 +8,6 @@ its flow window, so every frame is served in order.
 
 from __future__ import annotations
 
-import threading
 import time
 from typing import Protocol
 
@@ -117,10 +116,6 @@ class ReliabilityNode:
         self.base.count("frames_served")
         return True
 
-    def run(self, stop: threading.Event) -> None:
-        while not stop.is_set():
-            self.step(0.1)
-        self.base.stopping()
 
 
 def build(settings: ReliabilityServiceSettings, transport: Transport) -> ReliabilityNode:

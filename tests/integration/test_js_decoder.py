@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from glareguard.bus import BusSettings, Sample
+from glareguard.bus.service import run_steps
 from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.camera import D435_848x480
 from glareguard.schemas import codec, keys
@@ -40,7 +41,7 @@ def test_nodejs_decodes_a_costmap_from_zenoh(router_endpoint: str, tmp_path: Pat
     ):
         node = FusionNode(FusionServiceSettings(robot_id=rid, bus=peer), fusion_bus)
         stop = threading.Event()
-        worker = threading.Thread(target=node.run, args=(stop,), daemon=True)
+        worker = threading.Thread(target=run_steps, args=(node, stop), daemon=True)
         worker.start()
         try:
             sub = client.subscribe(keys.costmap(rid), capacity=4)

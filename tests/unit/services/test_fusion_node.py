@@ -315,3 +315,25 @@ def test_warm_up_compiles_the_real_engine_before_the_first_frame() -> None:
     t1 = time.perf_counter()
     warm_up(default_engine, settings)
     assert time.perf_counter() - t1 < max(0.5, first)  # nothing left to compile the second time
+
+
+def test_the_runtime_loop_steps_heartbeats_and_announces_the_stop() -> None:
+    import threading
+
+    from glareguard.bus.service import run_steps
+
+    rig = Rig()
+    stop = threading.Event()
+    worker = threading.Thread(target=run_steps, args=(rig.node, stop, 0.01))
+    worker.start()
+    rig.frames.put(codec.encode(frame(1)))
+    rig.maps.put(codec.encode(rmap(1)))
+    deadline = time.monotonic() + 5.0  # the worker steps the node; this thread only watches
+    while rig.node.base.counters["costmaps_out"] < 1 and time.monotonic() < deadline:
+        time.sleep(0.01)  # polling interval of a deadline loop
+    assert rig.node.base.counters["costmaps_out"] == 1
+    stop.set()
+    worker.join(5.0)
+    assert not worker.is_alive()
+    beats = [codec.decode(s.payload, Heartbeat) for s in rig.status.drain()]
+    assert beats[-1].state == "stopping"

@@ -218,6 +218,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         "clears": res.clears,
         "recoveries": res.recoveries,
         "degraded_time_s": res.degraded_time_s,
+        "trigger_time_s": res.trigger_time_s,
         "pause_time_s": res.pause_time_s,
         "frames": len(perception.t_fusion_s),
         "camera_frames_per_step": perception.frames_per_step,

@@ -352,6 +352,20 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
             "",
             *_degraded_table(r["degraded_oracle"]),
         ]
+    for m, c in (r.get("degraded_l0") or {}).items():
+        label = paper.METHOD_LABELS.get(m, m)
+        if not c["trials"]:
+            out.append(
+                f"Clean L0 drives ({label}): trigger time not recorded (records older than the field)."
+            )
+            continue
+        out.append(
+            f"Clean L0 drives ({label}, Table V's trials, policy off): the trigger was on "
+            f"{_f(c['trigger_share_pct'], 1)} % of the time, in {c['trials_with_trigger']} of {c['trials']} trials "
+            "(it must stay 0: a degraded mode that fires on clean drives only costs time)."
+        )
+    if r.get("degraded_l0"):
+        out.append("")
     out += definitions()
     out += ["## Protocol", "", *[f"- {line}" for line in r["protocol"]], ""]
     return "\n".join(out)

@@ -152,6 +152,11 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
 
     degraded = degraded_table(plan.degraded)
     degraded_oracle = degraded_table(plan.degraded_oracle)
+    degraded_l0 = {
+        m: trigger_check(_recs(records, specs))
+        for (lv, m), specs in plan.table_v.items()
+        if lv == "L0" and m.partition(":")[0] == "drm_rgf"
+    }
     # Table IX against every baseline (the paper pairs with TSDF only; when it never finishes, nothing pairs).
     drm_l2 = _recs(records, plan.table_v[("L2", "drm_rgf")])
     table_ix_all = {
@@ -180,6 +185,24 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
         "table_ix_all_baselines": table_ix_all,
         "degraded": degraded,
         "degraded_oracle": degraded_oracle,
+        "degraded_l0": degraded_l0,
+    }
+
+
+def trigger_check(recs: Sequence[Record]) -> dict[str, Any]:
+    """How much of clean drives the degraded-mode trigger was on (the policy need not be enabled).
+
+    ``trigger_share_pct``: time with the trigger on over all trial time, in %; ``trials_with_trigger``:
+    trials in which it was ever on; both NaN / None for records made before ``trigger_time_s`` existed.
+    """
+    timed = [r for r in recs if r.get("trigger_time_s") is not None]
+    total = sum(r["time_s"] for r in timed)
+    return {
+        "trigger_share_pct": 100.0 * sum(r["trigger_time_s"] for r in timed) / total
+        if total > 0
+        else math.nan,
+        "trials_with_trigger": sum(r["trigger_time_s"] > 0.0 for r in timed) if timed else None,
+        "trials": len(timed),
     }
 
 

@@ -79,6 +79,9 @@ class TrialResult:
     pause_time_s: float
     trajectory: npt.NDArray[np.float64] = field(repr=False)
     recoveries: int = 0
+    # Time the fusion service's trigger was on, whether or not the policy acted on it (``degraded_time_s``
+    # counts only the time the policy slowed the robot down): a clean drive must keep it at 0.
+    trigger_time_s: float = 0.0
 
     @property
     def success(self) -> bool:
@@ -119,7 +122,7 @@ def run_trial(
 
     pose = start
     traj: list[tuple[float, float, float]] = [(pose.x_m, pose.y_m, pose.yaw_rad)]
-    t = distance = degraded_time = pause_time = 0.0
+    t = distance = degraded_time = pause_time = trigger_time = 0.0
     stops = replans = failures = clears = 0
     last_clear_t = -math.inf
     path_cells: npt.NDArray[np.int64] | None = None
@@ -148,6 +151,8 @@ def run_trial(
             outcome = "success"
             break
 
+        if view.degraded:
+            trigger_time += dt
         degraded = view.degraded and sd.enabled
         if degraded:
             degraded_time += dt
@@ -284,4 +289,5 @@ def run_trial(
         pause_time_s=pause_time,
         trajectory=np.asarray(traj, dtype=np.float64),
         recoveries=recoveries,
+        trigger_time_s=trigger_time,
     )

@@ -135,6 +135,7 @@ def test_tables_and_report_from_fake_records(tmp_path):
     assert tables["table_v"]["L2"]["drm_rgf:rate"]["trials"] == 1
     assert "DRM+RGF, `rate` rule" in md and "| Goal | Paper rule | Met | `rate` rule | Met |" in md
     assert "false_obstacle_rate" in md  # definitions printed from the code
+    assert "Clean L0 drives (DRM+RGF): trigger time not recorded" in md  # fake records lack the field
 
 
 def test_profiles_and_scenes():
@@ -161,3 +162,27 @@ def test_runner_deadline_in_the_past_runs_nothing_and_keeps_done():
     done = {"x": {"key": "x"}, "bad": {"key": "bad", "error": "boom"}}
     out = run_specs([spec], 1, done, deadline_unix_s=0.0)
     assert out == {"x": {"key": "x"}}  # error records are retried, never reported as results
+
+
+def test_l0_trigger_check_from_table_v_records():
+    from glareguard.evaluation.tables import trigger_check
+
+    assert trigger_check([rec("a", t=20.0, trigger_time_s=0.0), rec("b", t=10.0, trigger_time_s=0.0)]) == {
+        "trigger_share_pct": 0.0,
+        "trials_with_trigger": 0,
+        "trials": 2,
+    }
+    c = trigger_check([rec("a", t=20.0, trigger_time_s=3.0), rec("b", t=10.0, trigger_time_s=0.0)])
+    assert c["trigger_share_pct"] == pytest.approx(10.0) and c["trials_with_trigger"] == 1
+    old = trigger_check([rec("a")])  # a record from before the field: not measured, not "0 %"
+    assert math.isnan(old["trigger_share_pct"]) and old["trials_with_trigger"] is None and old["trials"] == 0
+
+    prof = get_profile("tiny")
+    plan = build_plan(prof, None)
+    records = {s.key: rec(s.key, trigger_time_s=0.0) for s in plan.all_specs()}
+    first_l0 = plan.table_v[("L0", "drm_rgf")][0].key
+    records[first_l0]["trigger_time_s"] = 2.0
+    tables = build_tables(plan, records, 0.3)
+    assert set(tables["degraded_l0"]) == {"drm_rgf", "drm_rgf:rate"}
+    assert tables["degraded_l0"]["drm_rgf"]["trials_with_trigger"] == 1
+    assert tables["degraded_l0"]["drm_rgf:rate"]["trigger_share_pct"] == 0.0

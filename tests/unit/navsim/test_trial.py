@@ -118,6 +118,11 @@ def test_slowdown_pauses_then_caps_speed():
         room_collides, START, GOAL, Static(np.zeros(FRAME.shape, np.uint8), degraded=True), off, 5.0
     )
     assert res_off.pause_time_s == 0.0 and res_off.time_s < 12.0
+    # ... but its time on is still counted, apart from the policy's slow-down time.
+    assert res_off.degraded_time_s == 0.0 and res_off.trigger_time_s == pytest.approx(res_off.time_s)
+    assert res.trigger_time_s == pytest.approx(res.degraded_time_s)
+    quiet = run_trial(room_collides, START, GOAL, Static(np.zeros(FRAME.shape, np.uint8)), s, 5.0)
+    assert quiet.trigger_time_s == 0.0 and quiet.degraded_time_s == 0.0
 
 
 def test_bad_inputs():

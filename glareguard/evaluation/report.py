@@ -374,7 +374,7 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
 def _degraded_table(rows: dict[str, Any]) -> list[str]:
     """Markdown rows of the slow-down on/off comparison, one pair of rows per scene, then a blank line."""
     out = [
-        "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time in slow-down (%) | Mean low-R ratio | N |",
+        "| Scene | Slow-down policy | Success (%) ↑ | Collisions | Time to goal (s) | Stops/10 m | FOR | Obstacle recall | Time in slow-down (%) | Mean trigger ratio | N |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for sc, row in rows.items():

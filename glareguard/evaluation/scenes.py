@@ -11,7 +11,8 @@ Discussion C: "near large mirrors, wet reflective floors, or glass facades"):
                   holes 0.3, strong reflections)
 
 All three also triple the rate of multipath spike blobs (wrong but valid depth), so that most *valid*
-pixels are unreliable: the degraded-mode ratio counts low-reliability pixels among the valid ones.
+pixels are unreliable (the image trigger's ratio counts low-reliability pixels among the valid ones;
+the default path trigger looks at the path ahead: docs/degraded-mode.md).
 """
 
 from __future__ import annotations

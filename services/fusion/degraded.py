@@ -2,15 +2,16 @@
 
 Two triggers give the frame's ratio (``degraded.trigger``); both are pure functions of the frame:
 
-``image`` (the original rule): ratio = (pixels with R < tau_R) / denominator. With ``denominator =
+``image`` (the original rule, Discussion C; ``trigger=image on_ratio=0.5 off_ratio=0.35
+release_frames=0`` restores it): ratio = (pixels with R < tau_R) / denominator. With ``denominator =
 "valid"`` that is the share of *valid* pixels (depth in the sensor range) whose reliability is below
 tau_R; with ``"all"`` the denominator is every pixel and holes count as low reliability when the
 estimator gives them R < tau_R. A frame with no valid pixel at all counts as ratio 1.0.
 
-``path`` (``path_gated_ratio``): the share of the map cells on the robot's path ahead that this frame
-put obstacle evidence in *only* through pixels the gate rejects. The path is a rectangle on the floor
-ahead of the camera, ``path_length_m`` long along the camera's heading and ``2 path_half_width_m``
-wide, in the fusion grid's cells. A valid pixel whose 3-D point lies in the height band over the path
+``path`` (``path_gated_ratio``; the default since it was measured in closed loop): the share of the
+map cells on the robot's path ahead that this frame put obstacle evidence in *only* through pixels the
+gate rejects. The path is a rectangle on the floor ahead of the camera, ``path_length_m`` long along
+the camera's heading and ``2 path_half_width_m`` wide, in the fusion grid's cells. A valid pixel whose 3-D point lies in the height band over the path
 is obstacle evidence for its cell; the cell counts when every such pixel of this frame has R < tau_R
 (the depth says "something is in my way", the estimator says "do not believe it"), and the ratio is
 the number of such cells over the path's cells. A frame with no valid pixel counts as 1.0.
@@ -21,8 +22,7 @@ Either ratio is EMA-smoothed (s <- alpha ratio + (1 - alpha) s, the first frame 
 mode turns on when s >= on_ratio and off once s has stayed below off_ratio for more than
 ``release_frames`` consecutive frames (0: the first frame below turns it off). The release delay
 keeps a flickering ratio from starting a new slow-down episode (and its re-observation pause) at
-every flicker. How the path trigger was chosen and what
-it does in closed loop: docs/degraded-mode.md.
+every flicker. How the path trigger was chosen and what it does in closed loop: docs/degraded-mode.md.
 """
 
 from __future__ import annotations

@@ -106,21 +106,22 @@ class InflationSettings(_Section):
 class DegradedSettings(_Section):
     """Degraded sensing mode (Discussion C): a per-frame ratio, EMA-smoothed, with on/off thresholds.
 
-    ``trigger`` picks the ratio (``services/fusion/degraded.py``): ``image``, the share of low-R
-    pixels in the frame (``denominator``), or ``path``, the share of the path cells ahead
-    (``path_length_m`` x 2 ``path_half_width_m``) whose obstacle evidence this frame came only from
-    pixels with R < tau_R. ``on_ratio`` / ``off_ratio`` are in the chosen trigger's ratio; the
-    defaults are the image trigger's (Discussion C). ``release_frames``: frames the smoothed ratio must
-    stay below ``off_ratio`` before the mode turns off. Measured settings: docs/degraded-mode.md.
+    ``trigger`` picks the ratio (``services/fusion/degraded.py``): ``path`` (default), the share of the
+    path cells ahead (``path_length_m`` x 2 ``path_half_width_m``) whose obstacle evidence this frame
+    came only from pixels with R < tau_R, or ``image``, the share of low-R pixels in the frame
+    (``denominator``). ``on_ratio`` / ``off_ratio`` are in the chosen trigger's ratio. The defaults
+    are the path trigger as measured in closed loop (docs/degraded-mode.md); the original image rule
+    of Discussion C is ``trigger=image on_ratio=0.5 off_ratio=0.35 release_frames=0``.
+    ``release_frames``: frames the smoothed ratio must stay below ``off_ratio`` before the mode turns
+    off (60 = 2 s at 30 FPS).
     """
 
-    trigger: DegradedTrigger = "image"
+    trigger: DegradedTrigger = "path"
     alpha: float = Field(0.2, gt=0.0, le=1.0)
-    on_ratio: float = Field(0.5, ge=0.0, le=1.0)
-    off_ratio: float = Field(0.35, ge=0.0, le=1.0)
+    on_ratio: float = Field(0.1, ge=0.0, le=1.0)
+    off_ratio: float = Field(0.07, ge=0.0, le=1.0)
     denominator: DegradedDenominator = "valid"
-    # Frames the smoothed ratio must stay below off_ratio before the mode turns off (30 = 1 s at 30 FPS).
-    release_frames: int = Field(0, ge=0)
+    release_frames: int = Field(60, ge=0)
     path_length_m: float = Field(1.2, gt=0.0, le=10.0)
     path_half_width_m: float = Field(0.3, gt=0.0, le=5.0)
     # The frame is subsampled to at most this many columns (same stride for rows) for the path

@@ -21,7 +21,7 @@ def test_ratio_denominators() -> None:
 
 
 def test_smoothing_with_on_off_hysteresis() -> None:
-    m = DegradedMonitor(DegradedSettings(alpha=0.5, on_ratio=0.5, off_ratio=0.35))
+    m = DegradedMonitor(DegradedSettings(alpha=0.5, on_ratio=0.5, off_ratio=0.35, release_frames=0))
     seq = [0.2, 1.0, 0.8, 0.3, 0.3, 0.3]
     # s: 0.2, 0.6 (on), 0.7, 0.5, 0.4 (still on: >= 0.35), 0.35 (still on), then 0.0 -> 0.175 off
     expected = [(0.2, False), (0.6, True), (0.7, True), (0.5, True), (0.4, True), (0.35, True)]
@@ -35,8 +35,16 @@ def test_smoothing_with_on_off_hysteresis() -> None:
     assert m.smoothed is None and not m.degraded
 
 
+IMAGE = (
+    "degraded.trigger=image",
+    "degraded.on_ratio=0.5",
+    "degraded.off_ratio=0.35",
+    "degraded.release_frames=0",
+)
+
+
 def test_engine_reports_ratio_of_valid_pixels() -> None:
-    eng = CostmapEngine(small_settings("degraded.alpha=1.0"), TINY)
+    eng = CostmapEngine(small_settings("degraded.alpha=1.0", *IMAGE), TINY)
     depth = np.zeros(TINY.shape, np.float32)
     depth[:, :8] = 2.0  # 96 valid pixels
     rel = np.ones(TINY.shape, np.float32)
@@ -58,7 +66,11 @@ PATH_CELLS = 72
 
 def _path_settings(*overrides: str) -> FusionSettings:
     return small_settings(
-        "degraded.trigger=path", "degraded.on_ratio=0.05", "degraded.off_ratio=0.035", *overrides
+        "degraded.trigger=path",
+        "degraded.on_ratio=0.05",
+        "degraded.off_ratio=0.035",
+        "degraded.release_frames=0",
+        *overrides,
     )
 
 
@@ -168,7 +180,11 @@ def test_path_settings_are_checked() -> None:
         small_settings("degraded.path_length_m=0")
     with pytest.raises(ConfigError, match="path_max_width_px"):
         small_settings("degraded.path_max_width_px=0")
-    assert DegradedSettings().trigger == "image"  # the original rule stays selectable by name
+    # The path trigger is the default; the original image rule stays selectable by settings.
+    d = DegradedSettings()
+    assert (d.trigger, d.on_ratio, d.off_ratio, d.release_frames, d.alpha) == ("path", 0.1, 0.07, 60, 0.2)
+    img = small_settings(*IMAGE).degraded
+    assert (img.trigger, img.on_ratio, img.off_ratio, img.release_frames) == ("image", 0.5, 0.35, 0)
 
 
 def test_engine_feeds_the_path_ratio_to_the_monitor() -> None:
@@ -184,7 +200,7 @@ def test_engine_feeds_the_path_ratio_to_the_monitor() -> None:
     snap = eng.update(depth, POSE, None, ungated=True)
     assert snap.low_reliability_ratio == 1.0 and snap.degraded is True
     # The image trigger on the same frames gives the image ratio (all valid pixels low: 1.0).
-    img = CostmapEngine(small_settings("degraded.alpha=1.0"), TINY)
+    img = CostmapEngine(small_settings("degraded.alpha=1.0", *IMAGE), TINY)
     assert img.update(depth, POSE, np.full(TINY.shape, 0.1, np.float32)).low_reliability_ratio == 1.0
 
 
@@ -207,5 +223,5 @@ def test_release_frames_hold_the_mode_through_flicker() -> None:
     with pytest.raises(ValueError, match="release_frames"):
         DegradedSettings(release_frames=-1)
     # release_frames = 0 is the plain hysteresis
-    plain = DegradedMonitor(DegradedSettings(alpha=1.0, on_ratio=0.5, off_ratio=0.3))
+    plain = DegradedMonitor(DegradedSettings(alpha=1.0, on_ratio=0.5, off_ratio=0.3, release_frames=0))
     assert [plain.update(r).degraded for r in (0.6, 0.35, 0.2, 0.6)] == [True, True, False, True]

@@ -53,7 +53,7 @@ def resize_bilinear(image: npt.NDArray[np.generic], height: int, width: int) -> 
         r0, r1, wr = _linear_taps(image.shape[0], height)
         c0, c1, wc = _linear_taps(image.shape[1], width)
         out_u8 = np.empty((height, width, image.shape[2]), dtype=np.float32)
-        _bilinear_u8(np.ascontiguousarray(image), r0, r1, wr, c0, c1, wc, out_u8)
+        _bilinear(np.ascontiguousarray(image), r0, r1, wr, c0, c1, wc, out_u8)
         return out_u8
     img = np.asarray(image, dtype=np.float32)
     if img.shape[:2] == (height, width):
@@ -61,8 +61,10 @@ def resize_bilinear(image: npt.NDArray[np.generic], height: int, width: int) -> 
     r0, r1, wr = _linear_taps(img.shape[0], height)
     c0, c1, wc = _linear_taps(img.shape[1], width)
     if img.ndim == 2:
+        # the network output upsampled to the depth resolution on every frame: the compiled kernel
+        # on a one-channel view (numpy's fancy indexing is the slow part of this path)
         out_2d = np.empty((height, width), dtype=np.float32)
-        _bilinear_f32(np.ascontiguousarray(img), r0, r1, wr, c0, c1, wc, out_2d)
+        _bilinear(np.ascontiguousarray(img)[:, :, None], r0, r1, wr, c0, c1, wc, out_2d[:, :, None])
         return out_2d
     if img.ndim == 3:
         wr_ = wr[:, None, None]
@@ -80,8 +82,8 @@ def resize_bilinear(image: npt.NDArray[np.generic], height: int, width: int) -> 
 
 
 @numba.njit(cache=True, nogil=True)
-def _bilinear_u8(
-    image: npt.NDArray[np.uint8],
+def _bilinear(
+    image: npt.NDArray[np.uint8] | npt.NDArray[np.float32],
     r0: npt.NDArray[np.intp],
     r1: npt.NDArray[np.intp],
     wr: npt.NDArray[np.float32],
@@ -90,9 +92,9 @@ def _bilinear_u8(
     wc: npt.NDArray[np.float32],
     out: npt.NDArray[np.float32],
 ) -> None:  # pragma: no cover - compiled
-    # The RGB frame is the hot path of every reliability prediction: numpy's fancy indexing over
-    # (H, W, 3) at 848x480 is slow. Same float32 arithmetic as the numpy path (row blend, then
-    # column blend), so both give identical values.
+    # (H, W, C) uint8 (the RGB frame) or float32 (the network output, C = 1): the hot paths of every
+    # reliability prediction, where numpy's fancy indexing is slow. Same float32 arithmetic as the
+    # numpy path (row blend, then column blend), so both give identical values.
     for i in range(out.shape[0]):
         top = image[r0[i]]
         bot = image[r1[i]]
@@ -108,27 +110,3 @@ def _bilinear_u8(
                 right = tr + (br - tr) * w_r
                 out[i, j, k] = left + (right - left) * w_c
 
-
-@numba.njit(cache=True, nogil=True)
-def _bilinear_f32(
-    image: npt.NDArray[np.float32],
-    r0: npt.NDArray[np.intp],
-    r1: npt.NDArray[np.intp],
-    wr: npt.NDArray[np.float32],
-    c0: npt.NDArray[np.intp],
-    c1: npt.NDArray[np.intp],
-    wc: npt.NDArray[np.float32],
-    out: npt.NDArray[np.float32],
-) -> None:  # pragma: no cover - compiled
-    # Upsampling the network output to 848x480 is every frame's other hot spot (with numpy's fancy
-    # indexing). The numpy path blends rows first (rows = top + (bot - top) * wr), then columns
-    # of that result: the same float32 operations in the same order, so the values are identical.
-    for i in range(out.shape[0]):
-        top = image[r0[i]]
-        bot = image[r1[i]]
-        w_r = wr[i]
-        for j in range(out.shape[1]):
-            w_c = wc[j]
-            left = top[c0[j]] + (bot[c0[j]] - top[c0[j]]) * w_r
-            right = top[c1[j]] + (bot[c1[j]] - top[c1[j]]) * w_r
-            out[i, j] = left + (right - left) * w_c

@@ -141,13 +141,9 @@ def run_service(
     with ZenohTransport(settings.bus) as bus:
         try:
             node = build(settings, bus)
-        except GlareguardError as exc:
+        except (GlareguardError, OSError) as exc:
+            # the spec's table names the setting behind each kind of start-up failure
             key = next((k for t, k in s.errors.items() if isinstance(exc, t)), None)
-            if key is None:
-                raise
-            raise _start_error(s, settings, exc, key, config, items, origins) from exc
-        except OSError as exc:
-            key = s.errors.get(OSError)
             if key is None:
                 raise
             raise _start_error(s, settings, exc, key, config, items, origins) from exc

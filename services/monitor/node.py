@@ -4,6 +4,7 @@ slow-down triggers and the services' liveliness tokens, feeds that robot's ``Mon
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 
@@ -119,8 +120,9 @@ class MonitorNode:
         for base in self.bases.values():
             base.stopping()
 
-    def serve(self, stop: threading.Event) -> None:
-        """Serve HTTP until ``stop`` is set (or uvicorn gets SIGINT/SIGTERM), pumping the bus meanwhile."""
+    def serve(self, stop: threading.Event, sock: socket.socket | None = None) -> None:
+        """Serve HTTP until ``stop`` is set (or uvicorn gets SIGINT/SIGTERM), pumping the bus meanwhile;
+        on ``sock`` when given (already bound), else on the settings' host and port."""
         import uvicorn
 
         from glareguard.services.monitor.app import create_app
@@ -151,7 +153,7 @@ class MonitorNode:
         pump.start()
         watcher.start()
         try:
-            server.run()
+            server.run(sockets=None if sock is None else [sock])
         finally:
             stop.set()
             pump.join(timeout=5.0)

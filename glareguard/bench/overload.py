@@ -22,8 +22,6 @@ import platform
 import subprocess
 import sys
 import time
-import urllib.error
-import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,7 +31,7 @@ import numpy.typing as npt
 from rich.console import Console
 from rich.table import Table
 
-from glareguard.bench.pipeline import _free_port, _pct
+from glareguard.bench.pipeline import _pct, free_port
 
 OPTIONS: dict[str, dict[str, list[str]]] = {
     "fuse": {"fusion": ["overload=fuse"]},
@@ -116,14 +114,11 @@ def score_costmap(
     }
 
 
-def _health(url: str) -> int:
-    try:
-        with urllib.request.urlopen(url, timeout=0.5) as r:
-            return int(r.status)
-    except urllib.error.HTTPError as exc:
-        return int(exc.code)
-    except OSError:
-        return 0
+def health_code(url: str) -> int:
+    """HTTP status of ``url`` (``/health``: 200 or 503), 0 when nothing answers."""
+    from glareguard.deploy.watch import fetch_health
+
+    return int(fetch_health(url, timeout_s=0.5).get("http_status") or 0)
 
 
 def run_option(
@@ -144,11 +139,11 @@ def run_option(
     from glareguard.schemas import codec, keys
     from glareguard.schemas.messages import Costmap
 
-    router = f"tcp/127.0.0.1:{_free_port()}"
+    router = f"tcp/127.0.0.1:{free_port()}"
     opts = UpOptions(
         robot_id="bench",
         router=router,
-        monitor_port=_free_port(),
+        monitor_port=free_port(),
         rate_hz=rate_hz,
         prerender_frames=prerender,
         overrides={k: list(v) for k, v in overrides.items()},
@@ -179,7 +174,7 @@ def run_option(
                 if count % score_every == 0:
                     scores.append(score_costmap(truth, cm.costs, cm.origin_xy_m))
             if measuring and now >= next_poll:
-                polls.append((now, _health(health_url)))
+                polls.append((now, health_code(health_url)))
                 next_poll = now + 0.25
             for svc, code in sup.poll():
                 raise RuntimeError(

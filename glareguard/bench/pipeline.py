@@ -225,11 +225,11 @@ def run_pipeline_bench(
     from glareguard.schemas import keys
 
     require("bench", what="the pipeline bench (CPU shares)")
-    router = router or f"tcp/127.0.0.1:{_free_port()}"
+    router = router or f"tcp/127.0.0.1:{free_port()}"
     opts = UpOptions(
         robot_id="bench",
         router=router,
-        monitor_port=_free_port(),
+        monitor_port=free_port(),
         rate_hz=rate_hz,
         prerender_frames=prerender_frames,
         overrides=dict(overrides or {}),
@@ -271,7 +271,8 @@ def run_pipeline_bench(
     return report
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A free TCP port on loopback (for the bench's router and monitor)."""
     import socket
 
     with socket.socket() as sock:

@@ -23,6 +23,7 @@ import tempfile
 import time
 import urllib.error
 import urllib.request
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Literal
@@ -93,14 +94,13 @@ class Supervisor:
         self._status: Any = None
         self._costmaps: Any = None
         self.heartbeats: dict[str, tuple[Heartbeat, float]] = {}
-        self.costmap_times: list[float] = []
         self.last_costmap: Costmap | None = None
-        self.e2e_ms: list[float] = []
         self.exits: list[tuple[str, int]] = []
         self._reported: set[int] = set()
         self.costmaps_total = 0
         self.costmaps_ungated = 0
-        self._recent: list[tuple[float, bool]] = []  # (arrival, gated) of the last 10 s
+        # (arrival, end-to-end ms, gated) of each costmap of the last 10 s
+        self._recent: deque[tuple[float, float, bool]] = deque()
 
     # ---- lifecycle -------------------------------------------------------------------------------
     def __enter__(self) -> Supervisor:
@@ -297,17 +297,13 @@ class Supervisor:
                 except Exception:
                     continue
                 self.last_costmap = cm
-                self.costmap_times.append(time.monotonic())
-                self.e2e_ms.append((sample.received_ns - cm.header.stamp_ns) / 1e6)
                 self.costmaps_total += 1
                 self.costmaps_ungated += 0 if cm.gated else 1
-                self._recent.append((time.monotonic(), cm.gated))
+                e2e_ms = (sample.received_ns - cm.header.stamp_ns) / 1e6
+                self._recent.append((time.monotonic(), e2e_ms, cm.gated))
         cutoff = time.monotonic() - 10.0
-        while self.costmap_times and self.costmap_times[0] < cutoff:
-            self.costmap_times.pop(0)
-            self.e2e_ms.pop(0)
         while self._recent and self._recent[0][0] < cutoff:
-            self._recent.pop(0)
+            self._recent.popleft()
         exited = []
         for name, child in self.children.items():
             code = child.proc.poll()
@@ -330,7 +326,7 @@ class Supervisor:
     def gated_share(self, window_s: float = 10.0) -> float | None:
         """Share of the costmaps of the last ``window_s`` fused with the reliability gate."""
         cutoff = time.monotonic() - window_s
-        recent = [g for t, g in self._recent if t >= cutoff]
+        recent = [g for t, _, g in self._recent if t >= cutoff]
         return None if not recent else sum(recent) / len(recent)
 
     def exit_reason(self, name: str, code: int) -> str:
@@ -385,10 +381,11 @@ class Supervisor:
                 extra = f" {hb.mode}"
             parts.append(f"{name}: {state}{extra}")
         rate = 0.0
-        if len(self.costmap_times) > 1:
-            span = self.costmap_times[-1] - self.costmap_times[0]
-            rate = (len(self.costmap_times) - 1) / span if span > 0 else 0.0
-        p50 = sorted(self.e2e_ms)[len(self.e2e_ms) // 2] if self.e2e_ms else float("nan")
+        if len(self._recent) > 1:
+            span = self._recent[-1][0] - self._recent[0][0]
+            rate = (len(self._recent) - 1) / span if span > 0 else 0.0
+        e2e = sorted(r[1] for r in self._recent)
+        p50 = e2e[len(e2e) // 2] if e2e else float("nan")
         cm = self.last_costmap
         slow = "?" if cm is None else ("SLOW-DOWN" if (cm.degraded or cm.fallback) else "normal")
         gated = self.gated_share()

@@ -32,9 +32,7 @@ def _recording(path: Path, n: int) -> Path:
         depth = np.full(K.shape, 3.0 - 0.01 * i, np.float32)
         depth[K.height // 2 :, :] = 1.2  # the floor
         depth[rng.random(K.shape) < 0.05] = 0.0  # a few holes
-        pose = np.array(
-            [[0, 0, 1, 0.01 * i], [-1, 0, 0, 0], [0, -1, 0, 0.3], [0, 0, 0, 1]], dtype=np.float64
-        )
+        pose = np.array([[0, 0, 1, 0.01 * i], [-1, 0, 0, 0], [0, -1, 0, 0.3], [0, 0, 0, 1]], dtype=np.float64)
         frames.append(
             RecordingFrame(
                 timestamp=i / 30.0,
@@ -46,18 +44,20 @@ def _recording(path: Path, n: int) -> Path:
     return write_recording(path, K, frames)
 
 
+def _up_cmd(log_dir: Path, *args: str) -> list[str]:
+    """`python -m glareguard up` on a free router port, logs in ``log_dir``, then ``args``."""
+    router = f"tcp/127.0.0.1:{free_port()}"
+    return [sys.executable, "-m", "glareguard", "up", "--router", router, "--log-dir", str(log_dir), *args]
+
+
+def _small_pipeline(log_dir: Path, port: int, model_path: Path, *args: str) -> list[str]:
+    """`up` with a tiny pre-rendered trajectory and the test model, the monitor on ``port``."""
+    sets = ["--set", "source:sim.prerender_frames=4", "--set", f"reliability:model_path={model_path}"]
+    return _up_cmd(log_dir, "--monitor-port", str(port), *args, *sets)
+
+
 def _up(args: list[str], log_dir: Path, timeout_s: float = 60.0) -> tuple[int, str, float]:
-    cmd = [
-        sys.executable,
-        "-m",
-        "glareguard",
-        "up",
-        "--router",
-        f"tcp/127.0.0.1:{free_port()}",
-        "--log-dir",
-        str(log_dir),
-        *args,
-    ]
+    cmd = _up_cmd(log_dir, *args)
     if "--monitor-port" not in args:
         cmd += ["--monitor-port", str(free_port())]
     t0 = time.monotonic()
@@ -81,7 +81,9 @@ def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     Image.fromarray(np.zeros(K.shape, np.uint8)).save(eight / "depth" / "000000.png")
     partial = _recording(root / "partial", 4)
     cam = partial / "camera.yaml"
-    cam.write_text("\n".join(ln for ln in cam.read_text().splitlines() if not ln.strip().startswith("image_width")))
+    cam.write_text(
+        "\n".join(ln for ln in cam.read_text().splitlines() if not ln.strip().startswith("image_width"))
+    )
     truncated = root / "truncated.onnx"
     from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH
 
@@ -174,22 +176,7 @@ def test_replay_processes_every_frame_and_ends(tmp_path: Path, model_path: Path)
 @pytest.mark.timeout(180)
 def test_services_do_not_outlive_a_killed_up(tmp_path: Path, model_path: Path) -> None:
     port = free_port()
-    cmd = [
-        sys.executable,
-        "-m",
-        "glareguard",
-        "up",
-        "--router",
-        f"tcp/127.0.0.1:{free_port()}",
-        "--monitor-port",
-        str(port),
-        "--log-dir",
-        str(tmp_path),
-        "--set",
-        "source:sim.prerender_frames=4",
-        "--set",
-        f"reliability:model_path={model_path}",
-    ]
+    cmd = _small_pipeline(tmp_path, port, model_path)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         parent = psutil.Process(proc.pid)
@@ -225,24 +212,7 @@ def test_a_service_that_dies_later_is_restarted_or_stops_everything(
     import httpx
 
     port = free_port()
-    cmd = [
-        sys.executable,
-        "-m",
-        "glareguard",
-        "up",
-        "--router",
-        f"tcp/127.0.0.1:{free_port()}",
-        "--monitor-port",
-        str(port),
-        "--log-dir",
-        str(tmp_path),
-        "--on-exit",
-        policy,
-        "--set",
-        "source:sim.prerender_frames=4",
-        "--set",
-        f"reliability:model_path={model_path}",
-    ]
+    cmd = _small_pipeline(tmp_path, port, model_path, "--on-exit", policy)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         parent = psutil.Process(proc.pid)

@@ -83,13 +83,6 @@ CHANNELS: tuple[Channel, ...] = (
 )
 
 
-def channel(suffix: str) -> Channel:
-    for c in CHANNELS:
-        if c.suffix == suffix:
-            return c
-    raise KeyError(f"no channel {suffix!r}")
-
-
 def subscriptions_of(service: str) -> set[str]:
     """Suffixes ``service`` subscribes to (``status/*`` style for the per-service keys)."""
     return {c.suffix.replace(SERVICE, "*") for c in CHANNELS if service in c.subscribers}

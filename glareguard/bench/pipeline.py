@@ -199,7 +199,7 @@ def _wait_ready(sup: Any, sub: Any, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for name, code in sup.poll():
-            raise ServiceError(f"service {name} exited with code {code}: {sup.last_log_line(name)}")
+            raise ServiceError(f"service {name} exited: {sup.exit_reason(name, code)}")
         s = sub.recv(timeout_s=0.2)
         if s is not None and codec.decode(s.payload, Costmap).gated:
             return

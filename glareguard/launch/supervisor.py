@@ -30,7 +30,7 @@ from typing import IO, Any, Literal
 
 from glareguard.bus.settings import BusSettings
 from glareguard.errors import ServiceError
-from glareguard.launch.registry import START_ORDER
+from glareguard.launch.registry import SERVICES, START_ORDER
 from glareguard.launch.service import die_with_parent, load_service_settings
 from glareguard.schemas import codec, keys
 from glareguard.schemas.messages import Costmap, Heartbeat
@@ -112,7 +112,7 @@ class Supervisor:
 
     def config_file(self, name: str) -> Path | None:
         o = self.opts
-        cfg = o.config_dir / f"{name}.yaml" if o.config_dir is not None else None
+        cfg = o.config_dir / SERVICES[name].config_file if o.config_dir is not None else None
         return cfg if cfg is not None and cfg.is_file() else None
 
     def preflight(self) -> None:
@@ -351,13 +351,6 @@ class Supervisor:
             if line.startswith("error: "):
                 return line[len("error: ") :]
         return lines[-1] if lines else "(no output)"
-
-    def last_log_line(self, name: str) -> str:
-        try:
-            lines = self.children[name].log_path.read_text(errors="replace").strip().splitlines()
-        except OSError:
-            return ""
-        return lines[-1] if lines else ""
 
     def status_line(self) -> str:
         now = time.monotonic()

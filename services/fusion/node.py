@@ -315,7 +315,7 @@ class FusionNode:
             return self._fuse(frame, None, arrived, received_ns, gated=True)
         self._released_poses[frame.header.seq] = (frame.T_world_camera, frame.header.stamp_ns)
         while len(self._released_poses) > 4 * self.settings.max_pending:
-            del self._released_poses[min(self._released_poses)]
+            del self._released_poses[next(iter(self._released_poses))]  # released in seq order: the oldest
         if rm is not None:
             self.reuse.keep(rm, frame.T_world_camera, frame.header.stamp_ns)
             return self._fuse(frame, rm, arrived, received_ns, gated=True)

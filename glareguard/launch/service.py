@@ -53,12 +53,14 @@ def load_service_settings(
     return settings
 
 
-def install_stop_handlers(stop: threading.Event) -> None:
+def install_stop_handlers(
+    stop: threading.Event, signals: tuple[int, ...] = (signal.SIGINT, signal.SIGTERM)
+) -> None:
     def handler(signum: int, frame: object) -> None:
         stop.set()
 
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+    for sig in signals:
+        signal.signal(sig, handler)
 
 
 def die_with_parent() -> None:
@@ -83,6 +85,9 @@ def watch_parent(parent_pid: int, stop: threading.Event, period_s: float = 0.5) 
             if os.getppid() != parent_pid:
                 log.warning("parent process %d is gone: stopping", parent_pid)
                 stop.set()
+                # as the kernel's SIGTERM would: ends a service still starting up at once, and sets
+                # ``stop`` through the handler once it runs
+                os.kill(os.getpid(), signal.SIGTERM)
                 return
 
     thread = threading.Thread(target=loop, name="parent-watch", daemon=True)
@@ -132,8 +137,11 @@ def run_service(
     s = spec(name)
     items = list(overrides)
     stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        install_stop_handlers(stop)
+    main = threading.current_thread() is threading.main_thread()
+    if main:
+        # SIGTERM keeps its default (end now) until the node is built: a long start-up (kernels
+        # compiling, frames rendering) has nothing to finish, and a service must not outlive `up`
+        install_stop_handlers(stop, (signal.SIGINT,))
     if parent_pid is not None:
         watch_parent(parent_pid, stop)
     log = logging.getLogger(f"glareguard.{name}")
@@ -147,6 +155,8 @@ def run_service(
             if key is None:
                 raise
             raise _start_error(s, settings, exc, key, config, items, origins) from exc
+        if main:
+            install_stop_handlers(stop, (signal.SIGTERM,))
         try:
             # step nodes (fusion, reliability, compactor) get the runtime's loop; the others own theirs
             # (the source paces itself, the monitor serves HTTP, the relay drives its sinks)

@@ -37,14 +37,23 @@ def test_speed_limit_slows_down_when_fusion_goes_silent() -> None:
                 got = limits.received
                 return got[-1].message.speed_limit if got else None
 
-            speak(1)
-            wait_for(lambda: last_limit() == 0.0, 10.0, "SpeedLimit 0 (no limit) while fusion is clear")
+            seq = [0]
+
+            def clear_and_speaking() -> bool:
+                # fusion keeps talking until the ROS side sees the clear limit: a slow start on a
+                # loaded host must not read as the silence this test makes next
+                seq[0] += 1
+                speak(seq[0])
+                return last_limit() == 0.0 and not relay.watchdog_stale
+
+            wait_for(clear_and_speaking, 10.0, "SpeedLimit 0 (no limit) while fusion is clear", poll_s=0.1)
+            trips_before = relay.watchdog_trips
             t_silent = time.monotonic()
             wait_for(lambda: last_limit() == 30.0, 5.0, "the watchdog's slow-down SpeedLimit")
             tripped_after = time.monotonic() - t_silent
-            assert relay.watchdog_stale and relay.watchdog_trips == 1
+            assert relay.watchdog_stale and relay.watchdog_trips - trips_before == 1
             assert tripped_after >= 0.4  # not before the deadline
-            speak(2)
+            speak(seq[0] + 1)
             wait_for(lambda: last_limit() == 0.0, 5.0, "the limit lifted once fusion is back")
             assert relay.watchdog_stale == []
         finally:

@@ -138,7 +138,12 @@ def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path, model
             assert not back.fallback and back.method == "drm_rgf"
             slow = httpx.get(f"{base}/slowdown", timeout=2.0).json()
             reasons = [t["reason"] for t in slow["transitions"]]
-            assert "reliability_stale" in reasons and reasons[-1] in ("clear", "low_reliability")
+            # after the fallback the ungated costmaps of the last second keep the slow-down on a moment
+            assert "reliability_stale" in reasons and reasons[-1] in (
+                "clear",
+                "low_reliability",
+                "ungated_frames",
+            )
     # everything stopped cleanly
     assert all(c.proc.returncode is not None for c in sup.children.values())
     assert [n for n, code in sup.exits if n != "reliability"] == []

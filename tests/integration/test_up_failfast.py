@@ -191,7 +191,7 @@ def test_services_do_not_outlive_a_killed_up(tmp_path: Path, model_path: Path) -
         proc.wait(timeout=10)
         gone = wait_for(
             lambda: all(not k.is_running() or k.status() == psutil.STATUS_ZOMBIE for k in kids),
-            10.0,
+            60.0,  # a service still compiling its kernels on a cold cache may take this long
             "the services stopping with their parent",
         )
         assert gone

@@ -8,12 +8,13 @@ validates the model once in ``setup()`` and chains the three per frame.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from glareguard.errors import InputError, ModelError
+from glareguard.services.reliability.kernels import fill_input, upsample_quantised
 from glareguard.services.reliability.model_file import (
     DEFAULT_MODEL_PATH,
     INPUT_NAME,
@@ -58,6 +59,52 @@ def preprocess(
     None (missing colour frame: the RGB channels are 0). ``depth_m`` float32 (H, W) metres, 0 = hole;
     ``prev_depth_m`` the previous frame's depth of the same shape, or None.
     """
+    _check_depth(depth_m, "depth_m")
+    if prev_depth_m is not None and meta.in_channels == 5:
+        _check_depth(prev_depth_m, "prev_depth_m")
+    return _network_input(rgb, depth_m, prev_depth_m, 1.0, meta)
+
+
+def preprocess_units(
+    rgb: npt.NDArray[np.uint8] | None,
+    depth_units: npt.NDArray[np.uint16],
+    prev_units: npt.NDArray[np.uint16] | None,
+    depth_scale: float,
+    meta: ModelMetadata,
+) -> F32:
+    """``preprocess`` of uint16 depth in ``1 / depth_scale`` metres (the wire's form), same values as
+    ``preprocess(rgb, units * float32(1 / depth_scale), ...)`` without converting the frame to float."""
+    for arr, name in ((depth_units, "depth_units"), (prev_units, "prev_units")):
+        if arr is not None and (arr.ndim != 2 or arr.dtype != np.uint16):
+            raise InputError(f"{name} must be uint16 of shape (H, W), got {arr.dtype} {arr.shape}")
+    if not depth_scale > 0 or not np.isfinite(depth_scale):
+        raise InputError(f"depth_scale must be a positive number, got {depth_scale}")
+    return _network_input(rgb, depth_units, prev_units, float(np.float32(1.0 / depth_scale)), meta)
+
+
+def _network_input(
+    rgb: npt.NDArray[np.uint8] | None,
+    depth: F32 | npt.NDArray[np.uint16],
+    prev: F32 | npt.NDArray[np.uint16] | None,
+    unit_m: float,
+    meta: ModelMetadata,
+) -> F32:
+    if rgb is not None and (rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8):
+        raise InputError(f"rgb must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    if prev is not None and meta.in_channels == 5 and prev.shape != depth.shape:
+        raise InputError(f"previous depth {prev.shape} and depth {depth.shape} differ in shape")
+    out = np.zeros((1, meta.in_channels, meta.input_height, meta.input_width), dtype=np.float32)
+    fill_input(out, rgb, depth, prev, unit_m, meta.depth_clip_m, meta.depth_norm_m)
+    return out
+
+
+def preprocess_numpy(
+    rgb: npt.NDArray[np.uint8] | None,
+    depth_m: F32,
+    prev_depth_m: F32 | None,
+    meta: ModelMetadata,
+) -> F32:
+    """The plain-numpy recipe ``preprocess`` compiles (``kernels.fill_input``); tests check both agree."""
     _check_depth(depth_m, "depth_m")
     h, w = meta.input_height, meta.input_width
     out = np.zeros((1, meta.in_channels, h, w), dtype=np.float32)
@@ -203,3 +250,39 @@ class ReliabilityEstimator:
         batch = preprocess(rgb, depth_m, prev_depth_m, self.metadata)
         small = infer(self._session, batch)
         return postprocess(small, depth_m.shape[0], depth_m.shape[1])
+
+    def predict_units(
+        self,
+        rgb: npt.NDArray[np.uint8] | None,
+        depth_units: npt.NDArray[np.uint16],
+        depth_scale: float,
+        prev_units: npt.NDArray[np.uint16] | None = None,
+    ) -> F32:
+        """``predict`` on uint16 depth in ``1 / depth_scale`` metres (as frames come off the wire)."""
+        if self._session is None:
+            self.setup()
+        batch = preprocess_units(rgb, depth_units, prev_units, depth_scale, self.metadata)
+        small = infer(self._session, batch)
+        return postprocess(small, depth_units.shape[0], depth_units.shape[1])
+
+    def predict_wire(
+        self,
+        rgb: npt.NDArray[np.uint8] | None,
+        depth: npt.NDArray[np.uint16] | F32,
+        depth_scale: float,
+        prev: npt.NDArray[np.uint16] | F32 | None = None,
+        bits: Literal[8, 16] = 8,
+    ) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint16]:
+        """The service's path: depth as ``RgbdFrame`` carries it (uint16 in ``1 / depth_scale`` metres,
+        or float32 metres, validated), R as ``ReliabilityMap`` carries it (``bits``-bit, value for value
+        ``ReliabilityMap.quantise(predict(...))``). ``prev`` must have ``depth``'s dtype or be None."""
+        if self._session is None:
+            self.setup()
+        if prev is not None and prev.dtype != depth.dtype:
+            raise InputError(f"previous depth is {prev.dtype}, depth is {depth.dtype}")
+        if depth.dtype == np.uint16:
+            batch = preprocess_units(rgb, depth, prev, depth_scale, self.metadata)  # type: ignore[arg-type]
+        else:
+            batch = preprocess(rgb, depth, prev, self.metadata)  # type: ignore[arg-type]
+        small = infer(self._session, batch)
+        return upsample_quantised(small, depth.shape[0], depth.shape[1], bits)  # type: ignore[return-value]

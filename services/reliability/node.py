@@ -9,7 +9,7 @@ its flow window, so every frame is served in order.
 from __future__ import annotations
 
 import time
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -22,6 +22,7 @@ from glareguard.schemas.messages import ReliabilityMap, RgbdFrame
 from glareguard.services.reliability.node_settings import ReliabilityServiceSettings
 
 F32 = npt.NDArray[np.float32]
+WireDepth = npt.NDArray[np.uint16] | npt.NDArray[np.float32]
 
 
 class Estimator(Protocol):
@@ -32,20 +33,28 @@ class Estimator(Protocol):
     @property
     def tau_r(self) -> float: ...
     def setup(self) -> None: ...
-    def predict(
-        self, rgb: npt.NDArray[np.uint8] | None, depth_m: F32, prev_depth_m: F32 | None = None
-    ) -> F32: ...
+    def predict_wire(
+        self,
+        rgb: npt.NDArray[np.uint8] | None,
+        depth: WireDepth,
+        depth_scale: float,
+        prev: WireDepth | None = None,
+        bits: Literal[8, 16] = 8,
+    ) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint16]: ...
 
 
 def warm_up(estimator: Estimator, height: int = 480, width: int = 848) -> None:
-    """Two predictions on a blank frame (the second with a previous depth), so ONNX Runtime plans its
-    graph and numba compiles the resize kernels before the first live frame. The colour image is
-    read-only, as one decoded from the wire is (numba compiles read-only arrays separately)."""
+    """Predictions on a blank frame (with and without a previous depth, uint16 and float32 depth), so
+    ONNX Runtime plans its graph and numba compiles the kernels before the first live frame. The arrays
+    are read-only, as ones decoded from the wire are (numba compiles read-only arrays separately)."""
     rgb = np.zeros((height, width, 3), np.uint8)
-    rgb.flags.writeable = False
-    depth = np.full((height, width), 1.5, np.float32)
-    estimator.predict(rgb, depth, None)
-    estimator.predict(rgb, depth, depth.copy())
+    units = np.full((height, width), 1500, np.uint16)
+    metres = np.full((height, width), 1.5, np.float32)
+    for arr in (rgb, units, metres):
+        arr.flags.writeable = False
+    for depth in (units, metres):
+        estimator.predict_wire(rgb, depth, 1000.0, None)
+        estimator.predict_wire(rgb, depth, 1000.0, depth.copy())
 
 
 class ReliabilityNode:
@@ -67,7 +76,7 @@ class ReliabilityNode:
         self._frames = transport.subscribe(keys.rgbd(rid), capacity=settings.frame_buffer)
         self._pub = transport.publisher(keys.reliability(rid))
         # per camera of the rig: each camera's seq counts on its own and its temporal term is its own
-        self._prev_depth: dict[str, F32] = {}
+        self._prev_depth: dict[str, WireDepth] = {}
         self._last_seq: dict[str, int] = {}
         for name in ("frames_in", "frames_served", "frames_skipped"):
             self.base.counters[name] = 0
@@ -93,12 +102,12 @@ class ReliabilityNode:
             self._prev_depth.pop(cam, None)  # the source restarted or looped: no temporal term across it
         self._last_seq[cam] = seq
         t0 = time.perf_counter()
-        depth = frame.depth_m()
+        depth = frame.depth  # as the wire carries it: the estimator reads uint16 units directly
         prev = self._prev_depth.get(cam) if self.settings.use_temporal else None
-        if prev is not None and prev.shape != depth.shape:
+        if prev is not None and (prev.shape != depth.shape or prev.dtype != depth.dtype):
             prev = None
         try:
-            reliability = self.estimator.predict(frame.rgb, depth, prev)
+            q = self.estimator.predict_wire(frame.rgb, depth, frame.depth_scale, prev, self.settings.bits)
         except InputError as exc:
             self.base.count("bad_messages")
             self.base.log.warning("dropped frame seq %d: %s", seq, exc)
@@ -107,14 +116,13 @@ class ReliabilityNode:
         self._prev_depth[cam] = depth
         queue_ms = max(0.0, (sample.received_ns - frame.header.stamp_ns) / 1e6)
         header = frame.header.with_timings(reliability__transport=queue_ms, reliability__infer=infer_ms)
-        msg = ReliabilityMap.quantise(
-            header,
-            reliability,
-            self.estimator.model_id,
-            self.estimator.tau_r,
-            bits=self.settings.bits,
-            skipped_frames=self.base.counters["frames_skipped"],
+        msg = ReliabilityMap(
+            header=header,
             camera_id=cam,
+            reliability=q,
+            model_id=self.estimator.model_id,
+            tau_r=self.estimator.tau_r,
+            skipped_frames=self.base.counters["frames_skipped"],
         )
         self._pub.put(codec.encode(msg, self.settings.max_message_bytes))
         self.base.count("frames_served")

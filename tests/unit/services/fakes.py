@@ -50,11 +50,12 @@ class FakeEstimator:
     def setup(self) -> None:
         self.set_up = True
 
-    def predict(
-        self, rgb: Any, depth_m: npt.NDArray[np.float32], prev: Any = None
-    ) -> npt.NDArray[np.float32]:
+    def predict_wire(
+        self, rgb: Any, depth: npt.NDArray[Any], depth_scale: float, prev: Any = None, bits: int = 8
+    ) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint16]:
         self.calls.append((rgb is not None, prev is not None))
-        return np.full(depth_m.shape, 0.75, np.float32)
+        top = 255 if bits == 8 else 65535
+        return np.full(depth.shape, round(0.75 * top), np.uint8 if bits == 8 else np.uint16)
 
 
 @dataclass

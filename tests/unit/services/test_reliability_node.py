@@ -73,7 +73,8 @@ def test_warm_up_runs_the_model_before_the_first_frame() -> None:
     hub = MemoryHub()
     est = FakeEstimator()
     ReliabilityNode(ReliabilityServiceSettings(robot_id=RID), MemoryTransport(hub), est)
-    assert est.set_up and est.calls == [(True, False), (True, True)]
+    # uint16 and float32 depth, each without and with a previous frame
+    assert est.set_up and est.calls == [(True, False), (True, True)] * 2
 
 
 def test_threads_zero_follows_the_cores_this_process_may_use() -> None:

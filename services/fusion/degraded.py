@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -105,6 +106,127 @@ def path_counts(
     if check:
         depth_m, reliability = check_depth_and_reliability(depth_m, reliability, intrinsics)
         T_world_camera = check_camera_pose(T_world_camera)
+    cfg = settings.degraded
+    res = settings.grid.resolution_m
+    n_path = max(1, round(cfg.path_length_m / res)) * max(1, round(2.0 * cfg.path_half_width_m / res))
+    h, w = depth_m.shape
+    step = pixel_step(w, cfg.path_max_width_px)
+    xf, yf = _ray_factors(h, w, step, intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy)
+    s = settings.sensor
+    t = np.ascontiguousarray(T_world_camera, dtype=np.float64)
+    hx, hy = float(t[0, 2]), float(t[1, 2])
+    norm = math.hypot(hx, hy)
+    heading = norm >= 1e-6
+    if heading:
+        hx, hy = hx / norm, hy / norm
+    # Depth is the point's offset along the optical axis a: for a point on the path (horizontal offset
+    # at most the path's far corner, height in the band) a . p <= |p_xy| |a_xy| + a_z (z - z_cam), so
+    # no pixel deeper than that bound can be on the path. Most pixels end here.
+    band = settings.band
+    a_z = float(t[2, 2])
+    reach = math.hypot(cfg.path_length_m, cfg.path_half_width_m) * norm + max(
+        a_z * (band.z_max_m - t[2, 3]), a_z * (band.z_min_m - t[2, 3])
+    )
+    n_valid, n_only, n_gated, n_accepted = _path_kernel(
+        depth_m,
+        reliability,
+        step,
+        xf,
+        yf,
+        t,
+        heading,
+        hx,
+        hy,
+        # numpy compared the float32 frame with these in float32 (NEP 50): so does the kernel
+        np.float32(s.range_min_m),
+        np.float32(s.range_max_m),
+        np.float32(reach * 1.001 + 1e-3),
+        np.float32(settings.rgf.tau_r),
+        band.z_min_m,
+        band.z_max_m,
+        cfg.path_length_m,
+        cfg.path_half_width_m,
+        res,
+    )
+    if n_valid == 0 or not heading:
+        return PathCounts(n_path, 0, 0, 0, n_valid)
+    return PathCounts(n_path, n_only, n_gated, n_accepted, n_valid)
+
+
+@numba.njit(cache=True, nogil=True)
+def _path_kernel(
+    depth: F32,
+    rel: F32,
+    step: int,
+    xf: F64,
+    yf: F64,
+    t: F64,
+    heading: bool,
+    hx: float,
+    hy: float,
+    range_min: np.float32,
+    range_max: np.float32,
+    reach: np.float32,
+    tau_r: np.float32,
+    z_min: float,
+    z_max: float,
+    length: float,
+    half_width: float,
+    res: float,
+) -> tuple[int, int, int, int]:  # pragma: no cover - compiled
+    # (valid pixels, cells with only gated evidence, cells with gated, cells with accepted evidence)
+    # on every step-th pixel of every step-th row, in path_counts_numpy's float64 operations
+    gated = {np.int64(0)}
+    gated.clear()
+    accepted = {np.int64(0)}
+    accepted.clear()
+    c0x = math.floor(t[0, 3] / res)
+    c0y = math.floor(t[1, 3] / res)
+    n_valid = 0
+    for i in range(yf.shape[0]):
+        v = i * step
+        for j in range(xf.shape[0]):
+            u = j * step
+            d32 = depth[v, u]
+            if not ((d32 >= range_min) & (d32 <= range_max)):
+                continue
+            n_valid += 1
+            if not heading or d32 > reach:
+                continue
+            z = np.float64(d32)
+            x = xf[j] * z
+            y = yf[i] * z
+            wz = t[2, 0] * x + t[2, 1] * y + t[2, 2] * z + t[2, 3]
+            dx = t[0, 0] * x + t[0, 1] * y + t[0, 2] * z
+            dy = t[1, 0] * x + t[1, 1] * y + t[1, 2] * z
+            ahead = dx * hx + dy * hy
+            side = dy * hx - dx * hy
+            if not (
+                wz >= z_min and wz <= z_max and ahead >= 0.0 and ahead <= length and abs(side) <= half_width
+            ):
+                continue
+            ix = np.int64(math.floor((dx + t[0, 3]) / res))
+            iy = np.int64(math.floor((dy + t[1, 3]) / res))
+            key = (iy - c0y + (1 << 19)) * (1 << 20) + (ix - c0x + (1 << 19))
+            if rel[v, u] < tau_r:
+                gated.add(key)
+            else:
+                accepted.add(key)
+    n_only = 0
+    for key in gated:
+        if key not in accepted:
+            n_only += 1
+    return n_valid, n_only, len(gated), len(accepted)
+
+
+def path_counts_numpy(
+    depth_m: F32,
+    reliability: F32,
+    T_world_camera: F64,
+    intrinsics: Intrinsics,
+    settings: FusionSettings,
+) -> PathCounts:
+    """``path_counts`` in plain numpy (no input checks): the reference the compiled kernel must match."""
     cfg = settings.degraded
     res = settings.grid.resolution_m
     n_path = max(1, round(cfg.path_length_m / res)) * max(1, round(2.0 * cfg.path_half_width_m / res))

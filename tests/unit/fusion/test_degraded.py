@@ -225,3 +225,31 @@ def test_release_frames_hold_the_mode_through_flicker() -> None:
     # release_frames = 0 is the plain hysteresis
     plain = DegradedMonitor(DegradedSettings(alpha=1.0, on_ratio=0.5, off_ratio=0.3, release_frames=0))
     assert [plain.update(r).degraded for r in (0.6, 0.35, 0.2, 0.6)] == [True, True, False, True]
+
+
+def test_path_kernel_matches_the_numpy_reference() -> None:
+    """The compiled path counts against path_counts_numpy on a D435-sized frame: random depth with holes,
+    border depths (the range limits and the reach bound in float32), random R and tilted poses."""
+    from glareguard.camera import D435_848x480 as k
+    from glareguard.services.fusion.degraded import path_counts_numpy
+
+    rng = np.random.default_rng(11)
+    settings = FusionSettings()
+    s = settings.sensor
+    for trial in range(12):
+        depth = (rng.random((k.height, k.width)) * 6.0).astype(np.float32)
+        depth[rng.random(depth.shape) < 0.15] = 0.0
+        depth[0, :40] = np.float32(s.range_min_m)
+        depth[1, :40] = np.float32(s.range_max_m)
+        rel = rng.random(depth.shape).astype(np.float32)
+        rel[2, :40] = np.float32(settings.rgf.tau_r)
+        pose = level_pose(
+            float(rng.uniform(-3, 3)), float(rng.uniform(-3, 3)), 0.3, float(rng.uniform(-3, 3))
+        )
+        if trial % 3 == 1:  # pitched down 10 degrees about the camera's x axis
+            c, sn = np.cos(0.17), np.sin(0.17)
+            pose[:3, :3] = pose[:3, :3] @ np.array([[1, 0, 0], [0, c, -sn], [0, sn, c]])
+        want = path_counts_numpy(depth, rel, pose, k, settings)
+        got = path_counts(depth, rel, pose, k, settings)
+        assert got == want
+        assert trial % 3 == 1 or want.n_gated_cells > 0  # the frames do reach the path

@@ -46,7 +46,7 @@ def _parse_crop(text: str | None) -> tuple[int, int] | None:
     try:
         h, w = (int(v) for v in text.lower().split("x"))
     except ValueError as exc:
-        raise ConfigError(f"--crop must look like 128x160 (height x width), got {text!r}") from exc
+        raise ConfigError(f"expected HxW such as 128x160 (height x width), got {text!r}") from exc
     return (h, w)
 
 
@@ -352,6 +352,50 @@ def eval_cmd(
     console.print(table)
     console.print(res["definition"])
     _write_json(out, res)
+
+
+@model_app.command("resize")
+def resize_cmd(
+    model: Annotated[
+        Path, typer.Argument(help="ONNX file with its .json (e.g. glareguard/models/drm_net.onnx)")
+    ],
+    out: Annotated[Path, typer.Option(help="ONNX file to write (metadata goes beside it)")],
+    input_hw: Annotated[
+        str, typer.Option("--input", help="network input HxW, multiples of 16, e.g. 128x224")
+    ],
+    model_id: Annotated[
+        str | None, typer.Option(help="model_id of the new file (default: MODEL's + _HxW)")
+    ] = None,
+    tau_from: Annotated[
+        Path | None,
+        typer.Option(
+            help="corpus with splits.json: re-pick tau_R as the best F1 on its val split, as training does"
+        ),
+    ] = None,
+) -> None:
+    """MODEL's weights at another input resolution (cheaper inference on a coarser input); then measure
+    it with `glareguard model card --model OUT --update-model`."""
+    check_out_file(out)
+    from glareguard.training.resize_model import resize_model
+
+    hw = _parse_crop(input_hw)
+    if hw is None:
+        raise typer.BadParameter("--input HxW is required")
+    path = resize_model(model, out, hw[0], hw[1], model_id)
+    console.print(f"wrote {path} ({hw[0]}x{hw[1]})")
+    if tau_from is not None:
+        from glareguard.services.reliability.estimator import ReliabilityEstimator
+        from glareguard.services.reliability.model_file import read_metadata, write_metadata
+        from glareguard.training.cache import read_splits
+        from glareguard.training.evaluate import evaluate_sequences
+
+        names = read_splits(tau_from).get("val") or []
+        res = evaluate_sequences(ReliabilityEstimator(path), [tau_from / n for n in names])
+        meta = read_metadata(path)
+        assert meta is not None
+        meta.tau_r = float(res["best_f1_tau_r"])
+        write_metadata(path, meta)
+        console.print(f"tau_R {meta.tau_r:.3f} (best F1 {res['best_f1']:.3f} on {len(names)} val sequences)")
 
 
 @model_app.command("card")

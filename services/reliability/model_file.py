@@ -18,7 +18,20 @@ import glareguard
 from glareguard.errors import ModelError
 
 # The shipped model is package data of glareguard (pyproject: models/*.onnx, *.json, *.md).
-DEFAULT_MODEL_PATH = Path(glareguard.__file__).resolve().parent / "models" / "drm_net.onnx"
+MODELS_DIR = Path(glareguard.__file__).resolve().parent / "models"
+DEFAULT_MODEL_PATH = MODELS_DIR / "drm_net.onnx"
+# drm_net: the paper's 320x240 input. drm_net_fast: the same weights on a 224x128 input (about a third
+# of the FLOPs) for CPUs that serve several cameras; its accuracy is in its JSON and docs/model.md.
+SHIPPED_MODELS = ("drm_net", "drm_net_fast")
+
+
+def shipped_model_path(name: str) -> Path:
+    """Path of a shipped model by name (one of ``SHIPPED_MODELS``)."""
+    if name not in SHIPPED_MODELS:
+        raise ModelError(f"no shipped model {name!r} (have {', '.join(SHIPPED_MODELS)})")
+    return MODELS_DIR / f"{name}.onnx"
+
+
 INPUT_NAME = "input"
 OUTPUT_NAME = "reliability"
 

@@ -133,5 +133,7 @@ def build(settings: ReliabilityServiceSettings, transport: Transport) -> Reliabi
     """The service runtime's entry: load the model (``ModelError`` names the file) and the node."""
     from glareguard.services.reliability.estimator import ReliabilityEstimator
 
-    est = ReliabilityEstimator(settings.model_path, settings.inference_threads(), settings.providers)
+    est = ReliabilityEstimator(
+        settings.resolved_model_path(), settings.inference_threads(), settings.providers
+    )
     return ReliabilityNode(settings, transport, est)

@@ -17,7 +17,19 @@ class ReliabilityServiceSettings(BaseModel):
 
     robot_id: str = Field(default="robot", pattern=ROBOT_ID_PATTERN)
     bus: BusSettings = Field(default_factory=BusSettings)
-    model_path: Path | None = Field(default=None, description="ONNX model; default: the shipped DRM-Net")
+    model_path: Path | None = Field(default=None, description="ONNX model of your own; default: `model`")
+    model: Literal["drm_net", "drm_net_fast"] = Field(
+        default="drm_net",
+        description="shipped model when model_path is null: drm_net (the paper's 320x240 input) or "
+        "drm_net_fast (same weights at 224x128, about a third of the inference; docs/model.md)",
+    )
+
+    def resolved_model_path(self) -> Path:
+        """``model_path``, or the shipped ``model``'s file."""
+        from glareguard.services.reliability.model_file import shipped_model_path
+
+        return self.model_path if self.model_path is not None else shipped_model_path(self.model)
+
     threads: int = Field(
         default=0,
         ge=0,

@@ -108,7 +108,8 @@ class MonitorState:
             self.counters["costmaps_received"] += 1
 
     def on_reliability(self, rm: ReliabilityMap, stride: int = 4) -> None:
-        preview = rm.to_float()[::stride, ::stride]
+        q = rm.reliability[::stride, ::stride]  # subsample first: only the preview is converted
+        preview = q.astype(np.float32) * np.float32(1.0 / (255.0 if q.dtype == np.uint8 else 65535.0))
         with self._lock:
             self._reliability = preview
             self._reliability_meta = {

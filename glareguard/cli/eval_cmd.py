@@ -5,13 +5,16 @@ from __future__ import annotations
 import shlex
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from glareguard.cli.app import check_out_dir, check_positive
+
+if TYPE_CHECKING:
+    from glareguard.evaluation.profiles import EvalProfile
 
 
 def eval_cmd(
@@ -42,6 +45,35 @@ def eval_cmd(
         str | None,
         typer.Option(
             "--deadline", help="UTC HH:MM after which no new trial starts; the report shows the N reached."
+        ),
+    ] = None,
+    cameras: Annotated[
+        int | None,
+        typer.Option(
+            "--cameras",
+            help="Cameras of the standard rig on the robot, all fused into one costmap: 1 = front "
+            "(default: the profile's, 1), 3 = front + left + right, 4 = + rear. The TSDF baseline "
+            "fuses one camera only (its trials fail with more).",
+        ),
+    ] = None,
+    compare_cameras: Annotated[
+        str | None,
+        typer.Option(
+            "--compare-cameras",
+            help="Instead of the tables: the same L2 tasks with each rig size, e.g. 1,3; writes "
+            "OUT/multicam.json.",
+        ),
+    ] = None,
+    methods: Annotated[
+        str | None,
+        typer.Option(
+            "--methods", help="--compare-cameras: comma-separated methods (default drm_rgf,spatial_median)."
+        ),
+    ] = None,
+    trials: Annotated[
+        int | None,
+        typer.Option(
+            "--trials", help="--compare-cameras: trials per setting (default: the profile's Table V N)."
         ),
     ] = None,
 ) -> None:
@@ -105,9 +137,16 @@ def eval_cmd(
         console.print(table)
         console.print(f"wrote {out / 'report.md'} and {out / 'results.json'}")
         return
+    if cameras is not None:
+        from glareguard.evaluation.jobs import trial_rig
+
+        trial_rig(cameras)  # ConfigError naming the rig for a count it does not have
+    prof = get_profile(profile, workers=workers, cameras=cameras)
+    if compare_cameras is not None:
+        _compare_cameras(console, prof, out, model, command, compare_cameras, methods, trials, deadline)
+        return
     from glareguard.evaluation.evaluate import run_evaluation
 
-    prof = get_profile(profile, workers=workers)
     results = run_evaluation(prof, out, model, command, _deadline(deadline), ablation_dir)
     table = Table(title=f"Table V (profile {prof.name})")
     for col in (
@@ -144,6 +183,52 @@ def eval_cmd(
             f"[bold red]{len(failed)} honesty check(s) FAILED: the simulator must change, not the metric.[/]"
         )
         raise typer.Exit(3)
+
+
+def _compare_cameras(
+    console: Console,
+    prof: EvalProfile,
+    out: Path,
+    model: Path | None,
+    command: str,
+    counts_text: str,
+    methods: str | None,
+    trials: int | None,
+    deadline: str | None,
+) -> None:
+    from glareguard.evaluation.multicam import STUDY_METHODS, parse_camera_counts, run_camera_study
+
+    counts = parse_camera_counts(counts_text)
+    if trials is not None:
+        check_positive(trials=trials)
+    names = tuple(m.strip() for m in methods.split(",") if m.strip()) if methods else STUDY_METHODS
+    res = run_camera_study(prof, out, model, command, counts, names, trials, _deadline(deadline))
+    table = Table(title=f"Cameras at L2 (profile {prof.name})")
+    for col in (
+        "method",
+        "rig",
+        "success %",
+        "collisions",
+        "obst. recall",
+        "FOR",
+        "stops/10 m",
+        "s/trial",
+        "N",
+    ):
+        table.add_column(col)
+    for row in res["settings"]:
+        table.add_row(
+            row["method"],
+            "+".join(row["rig"]),
+            "n/a" if row["success"] is None else f"{row['success']:.1f}",
+            str(row["collisions"]),
+            *("n/a" if row[k] is None else f"{row[k]:.3f}" for k in ("obstacle_recall", "FOR")),
+            "n/a" if row["stops_per_10m"] is None else f"{row['stops_per_10m']:.2f}",
+            "n/a" if row["wall_s_per_trial"] is None else f"{row['wall_s_per_trial']:.0f}",
+            str(row["trials"]),
+        )
+    console.print(table)
+    console.print(f"wrote {out / 'multicam.json'}")
 
 
 def _deadline(hhmm: str | None) -> float | None:

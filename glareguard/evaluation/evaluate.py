@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from glareguard.errors import ConfigError, ModelError
+from glareguard.evaluation.jobs import trial_rig
 from glareguard.evaluation.plan import build_plan
 from glareguard.evaluation.plots import fig3, fig4
 from glareguard.evaluation.profiles import EvalProfile
@@ -131,6 +132,7 @@ def run_evaluation(
             "trials_planned": len(specs),
             "trials_run": sum(s.key in records and "error" not in records[s.key] for s in specs),
             "deadline_unix_s": deadline_unix_s,
+            "rig": [c.id for c in trial_rig(profile.cameras)],
         },
         "failed_trials": [{"key": k, "error": v["error"]} for k, v in records.items() if "error" in v],
         **tables,

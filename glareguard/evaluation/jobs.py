@@ -2,9 +2,12 @@
 
 A spec names the glare level, the method (one of the engine's ``METHODS`` or ``drm_rgf:<variant>``),
 fusion overrides (``rgf.lambda_=0.75``), the scene (category or a degraded-mode variant), the scene
-seed and whether the slow-down policy is on. Trial i of a setting uses scene ``SCENES[i % 3]`` with seed
-``i // 3`` and that scene's first start-goal pair, so every method sees the same tasks (paired trials)
-and a Table VIII trial (scene c, j) is the same job as Table V's trial 3 j + index(c).
+seed, whether the slow-down policy is on and how many cameras of the standard rig the robot carries
+(``cameras``: 1 = the front camera, the paper's setup; 3 = front, left, right; see
+``glareguard.evaluation.perception``; the TSDF baseline fuses one camera only). Trial i of a setting
+uses scene ``SCENES[i % 3]`` with seed ``i // 3`` and that scene's first start-goal pair, so every
+method sees the same tasks (paired trials) and a Table VIII trial (scene c, j) is the same job as
+Table V's trial 3 j + index(c).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from glareguard.navsim.trial import CostmapView, Perception, run_trial
 from glareguard.services.fusion.engine import METHODS, CostmapEngine
 from glareguard.services.fusion.rules import VARIANTS
 from glareguard.services.fusion.settings import FusionSettings
+from glareguard.services.source.settings import STANDARD_RIG, RigCamera
 from glareguard.settings import apply_overrides
 
 RELIABILITY_METHODS = ("drm_rgf",)
@@ -58,6 +62,8 @@ class TrialSpec:
     # Open loop: the method only maps, along the path the ideal-sensor robot drove (no navigation
     # coupling), so every method's map is scored at the same coverage.
     open_loop: bool = False
+    # The first N cameras of ``STANDARD_RIG`` (front, left, right, rear), all fused into one costmap.
+    cameras: int = 1
 
     @property
     def key(self) -> str:
@@ -68,6 +74,7 @@ class TrialSpec:
             f"{self.model}|{self.width}x{self.height}|{self.min_distance_m}-{self.max_distance_m}"
             + f"|loop{LOOP_VERSION}"
             + ("|open-loop" if self.open_loop else "")
+            + (f"|cams{self.cameras}" if self.cameras != 1 else "")
         )
 
 
@@ -125,9 +132,20 @@ class _Oracle:
         return None
 
 
+def trial_rig(cameras: int) -> tuple[RigCamera, ...]:
+    """The first ``cameras`` cameras of the standard rig; ConfigError outside 1..len(STANDARD_RIG)."""
+    if not 1 <= cameras <= len(STANDARD_RIG):
+        raise ConfigError(
+            f"cameras must lie in 1..{len(STANDARD_RIG)} (the standard rig: "
+            f"{', '.join(c.id for c in STANDARD_RIG)}), got {cameras}"
+        )
+    return STANDARD_RIG[:cameras]
+
+
 def run_spec(spec: TrialSpec) -> dict[str, Any]:
     """Run one trial; returns a JSON-friendly record (see ``glareguard.evaluation.tables``)."""
     t_start = time.perf_counter()
+    rig = trial_rig(spec.cameras)
     nav = NavSettings(slowdown=SlowdownSettings(enabled=spec.slowdown))
     scene, profile = build_scene(spec.scene, spec.scene_seed, spec.glare)
     intr = (
@@ -172,6 +190,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         oracle_reliability=oracle_r,
         map_engine=map_engine,
         frames_per_step=nav.camera_frames_per_step,
+        rig=rig,
     )
     p: Perception = perception
     if spec.open_loop:
@@ -222,6 +241,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         "pause_time_s": res.pause_time_s,
         "frames": len(perception.t_fusion_s),
         "camera_frames_per_step": perception.frames_per_step,
+        "cameras": [c.id for c in perception.rig],
         **scores,
         "raw_evidence": perception.raw.summary(),
         "accepted_evidence": perception.accepted.summary(),

@@ -20,12 +20,22 @@ before the spike-offset bound: both validity gating and the baseline TSDF had a 
 fusion per step than with six; no committed artifact, see docs/simulator.md). Holding is an
 approximation: within a step the pose and the artifacts do not change, which over-counts artifacts
 shorter than a step. The reliability estimator runs once per rendered frame (its input is the same).
+
+A rig (``rig``, e.g. the first N cameras of ``STANDARD_RIG``): each step renders every camera at its
+mount pose on the robot (``glareguard.sim.rig``, the source service's helpers; camera i has its own
+simulator seeded ``seed + i``), runs the estimator on each camera's frame (with that camera's previous
+depth) and fuses all of them, camera after camera, into the same engines (``CostmapEngine.add_camera``):
+the planner sees one costmap holding every camera, and the clean-depth region holds every camera's view.
+The first camera is the engines' own (the window follows it). The default rig is one front camera at
+the base, which runs exactly the single-camera loop. Per-step times (``t_fusion_s``) are of fusing
+every camera's frame once; ``t_drm_s`` has one entry per camera frame.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,8 +50,11 @@ from glareguard.navsim.trial import CostmapView
 from glareguard.reference.targets import soft_target
 from glareguard.services.fusion.engine import CostmapEngine, CostmapSnapshot
 from glareguard.services.fusion.settings import FusionSettings, GridSettings
-from glareguard.sim import Scene, Simulator
+from glareguard.services.source.settings import RigCamera
+from glareguard.sim import Scene
 from glareguard.sim.corruption.profile import GlareProfile
+from glareguard.sim.rig import mount_base_pose, rig_simulators
+from glareguard.sim.simulator import SimFrame
 
 F32 = npt.NDArray[np.float32]
 
@@ -105,10 +118,21 @@ class SimPerception:
         oracle_reliability: bool = False,
         map_engine: CostmapEngine | None = None,
         frames_per_step: int = 1,
+        rig: Sequence[RigCamera] | None = None,
     ) -> None:
         if frames_per_step < 1:
             raise InputError(f"frames_per_step must be >= 1, got {frames_per_step}")
-        self.sim = Simulator(scene, glare, intrinsics=intrinsics, seed=seed, profile=profile)
+        self.rig: tuple[RigCamera, ...] = tuple(rig) if rig else (RigCamera(id=engine.primary_camera),)
+        ids = [c.id for c in self.rig]
+        if len(set(ids)) != len(ids):
+            raise InputError(f"rig camera ids must be unique, got {ids}")
+        # The rig's first camera is each engine's own; the others are added (a TSDF method refuses).
+        for e in (engine, oracle, map_engine):
+            if e is not None:
+                for cam in self.rig[1:]:
+                    e.add_camera(cam.id, intrinsics)
+        self.sims = rig_simulators(scene, glare, len(self.rig), intrinsics, seed=seed, profile=profile)
+        self.sim = self.sims[0]
         self.engine = engine
         self.map_engine = map_engine
         self.frames_per_step = frames_per_step
@@ -120,7 +144,7 @@ class SimPerception:
         self.raw = EvidenceStats()
         self.accepted = EvidenceStats()
         self.low_ratio: list[float] = []
-        self._prev_depth: F32 | None = None
+        self._prev_depth: list[F32 | None] = [None] * len(self.rig)
         self._sample_every = sample_every
         self._rng = np.random.default_rng(seed)
         self.scores: list[npt.NDArray[np.float32]] = []
@@ -132,40 +156,56 @@ class SimPerception:
         self.last_map: CostmapSnapshot | None = None
 
     def observe(self, pose: Pose2D) -> CostmapView:
-        """Render at ``pose``, update both engines, return the method's costmap."""
-        T = self.sim.camera_pose(pose.x_m, pose.y_m, pose.yaw_rad)
-        f = self.sim.render(T)
-        rel: F32 | None = None
-        if self.oracle_reliability:
-            # Upper bound: the soft target of Eq. 1 computed from the clean depth (a perfect estimator).
-            rel = soft_target(f.depth_m, f.depth_gt_m)
-        elif self.estimator is not None:
-            t0 = time.perf_counter()
-            rel = self.estimator.predict(f.rgb, f.depth_m, self._prev_depth)
-            self.t_drm_s.append(time.perf_counter() - t0)
-            self._sample(rel, f.depth_m, f.depth_gt_m)
-        self._prev_depth = f.depth_m
+        """Render every rig camera at ``pose``, update the engines, return the method's costmap."""
+        views: list[tuple[str | None, npt.NDArray[np.float64], SimFrame, F32 | None]] = []
+        for i, (cam, sim) in enumerate(zip(self.rig, self.sims, strict=True)):
+            T = sim.camera_pose(*mount_base_pose(cam, pose.x_m, pose.y_m, pose.yaw_rad))
+            f = sim.render(T)
+            rel: F32 | None = None
+            if self.oracle_reliability:
+                # Upper bound: the soft target of Eq. 1 computed from the clean depth (a perfect estimator).
+                rel = soft_target(f.depth_m, f.depth_gt_m)
+            elif self.estimator is not None:
+                t0 = time.perf_counter()
+                rel = self.estimator.predict(f.rgb, f.depth_m, self._prev_depth[i])
+                self.t_drm_s.append(time.perf_counter() - t0)
+                self._sample(rel, f.depth_m, f.depth_gt_m)
+            self._prev_depth[i] = f.depth_m
+            # None: the engine's own (first) camera
+            views.append((None if i == 0 else cam.id, T, f, rel))
         k = self.frames_per_step
         t0 = time.perf_counter()
+        ratios: list[float] = []
         for _ in range(k):
-            snap = self.engine.update(f.depth_m, T, rel, robot_xy_m=self.centre)
+            ratios = []
+            for cid, T, f, rel in views:
+                snap = self.engine.update(f.depth_m, T, rel, robot_xy_m=self.centre, camera_id=cid)
+                ratios.append(snap.low_reliability_ratio)
         self.t_fusion_s.append((time.perf_counter() - t0) / k)
         # The region only needs each cell observed once: the clean reference is fused once per step.
-        self.last_oracle = self.oracle.update(f.depth_gt_m, T, None, robot_xy_m=self.centre)
+        for cid, T, f, _ in views:
+            self.last_oracle = self.oracle.update(
+                f.depth_gt_m, T, None, robot_xy_m=self.centre, camera_id=cid
+            )
         self.last = snap
         # The mapping copy is never cleared by navigation recoveries: it is what FOR / FSR score.
         if self.map_engine is None:
             self.last_map = snap
         else:
             for _ in range(k):
-                self.last_map = self.map_engine.update(f.depth_m, T, rel, robot_xy_m=self.centre)
+                for cid, T, f, rel in views:
+                    self.last_map = self.map_engine.update(
+                        f.depth_m, T, rel, robot_xy_m=self.centre, camera_id=cid
+                    )
         s = self.engine.settings.sensor
-        raw = np.where(
-            (f.depth_m >= s.range_min_m) & (f.depth_m <= s.range_max_m), f.depth_m, np.float32(0.0)
-        )
-        self.raw.add(raw.astype(np.float32), f.depth_gt_m)
-        self.accepted.add(self.engine.last_accepted_depth_m, f.depth_gt_m)
-        self.low_ratio.append(snap.low_reliability_ratio)
+        for cid, _, f, _ in views:
+            raw = np.where(
+                (f.depth_m >= s.range_min_m) & (f.depth_m <= s.range_max_m), f.depth_m, np.float32(0.0)
+            )
+            self.raw.add(raw.astype(np.float32), f.depth_gt_m)
+            self.accepted.add(self.engine.accepted_depth_m(cid), f.depth_gt_m)
+        # the low-reliability ratio of the step's last fusion round, averaged over the cameras
+        self.low_ratio.append(ratios[0] if len(ratios) == 1 else float(np.mean(ratios)))
         frame = GridFrame(
             snap.origin_xy_m, snap.resolution_m, (int(snap.costs.shape[0]), int(snap.costs.shape[1]))
         )

@@ -147,6 +147,7 @@ def build_plan(
             height=profile.height,
             min_distance_m=profile.min_distance_m,
             max_distance_m=profile.max_distance_m,
+            cameras=profile.cameras,
         )
 
     tv = {

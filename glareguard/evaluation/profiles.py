@@ -30,6 +30,8 @@ class EvalProfile(BaseModel):
     min_distance_m: float = 4.0
     max_distance_m: float = 9.0
     runtime_frames: int = Field(200, ge=5)  # Table X frames per method
+    # Cameras of the standard rig on the robot (1 = front only, the paper's setup; 3 = front + sides)
+    cameras: int = Field(1, ge=1, le=4)
 
 
 PROFILES: dict[str, EvalProfile] = {

@@ -90,7 +90,9 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         f"Made by: `{command}`",
         "",
         f"Model: `{r['model']['path']}` (model_id `{r['model']['model_id']}`, tau_R {r['model']['tau_r']}); "
-        f"sensor {r['config']['width']}x{r['config']['height']}; {r['config']['workers']} worker(s); "
+        f"sensor {r['config']['width']}x{r['config']['height']}"
+        f" ({', '.join(r['config'].get('rig', ['front']))} camera{'s' if len(r['config'].get('rig', ['front'])) > 1 else ''}); "
+        f"{r['config']['workers']} worker(s); "
         f"wall time {r['wall_s'] / 60:.1f} min; {r['config']['trials_run']} of {r['config'].get('trials_planned', r['config']['trials_run'])} planned trials run"
         + (
             " (a deadline stopped the rest: see each table's N column)."

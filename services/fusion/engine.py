@@ -212,6 +212,14 @@ class CostmapEngine:
             np.zeros(intrinsics.shape, np.float32),
         )
 
+    def accepted_depth_m(self, camera_id: str | None = None) -> F32:
+        """The depth ``camera_id``'s last frame had accepted (default: the first camera's,
+        ``last_accepted_depth_m``); an id not in the rig raises ``InputError``."""
+        cam = self._cameras.get(self.primary_camera if camera_id is None else camera_id)
+        if cam is None:
+            raise InputError(f"camera {camera_id!r} is not part of the rig ({', '.join(self._cameras)})")
+        return cam.last_accepted_depth_m
+
     # -- public API -------------------------------------------------------------------------
     @property
     def rule(self) -> UpdateRule:

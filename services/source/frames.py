@@ -7,7 +7,6 @@ for recordings, the recording time of the frame so the node can pace in real tim
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -61,24 +60,22 @@ class SimProvider:
 
     def __init__(self, cfg: SimSourceSettings, rate_hz: float) -> None:
         from glareguard.camera import D435_848x480
-        from glareguard.sim import Simulator, make_scene
+        from glareguard.sim import make_scene
+        from glareguard.sim.rig import rig_simulators
         from glareguard.sim.trajectory import make_trajectory
 
         scene = make_scene(cfg.scene, cfg.seed)
         self.rig = cfg.rig()
-        # one simulator per camera: the glare artifacts evolve frame by frame per camera, so each
-        # camera's sequence is its own (the first camera's is the single camera's, seed for seed)
-        self.sims = [
-            Simulator(
-                scene,
-                cfg.glare,
-                D435_848x480,
-                seed=cfg.seed + i,
-                camera_height_m=cfg.camera_height_m,
-                camera_pitch_deg=cfg.camera_pitch_deg,
-            )
-            for i in range(len(self.rig))
-        ]
+        # one simulator per camera (each camera's artifact sequence is its own)
+        self.sims = rig_simulators(
+            scene,
+            cfg.glare,
+            len(self.rig),
+            D435_848x480,
+            seed=cfg.seed,
+            camera_height_m=cfg.camera_height_m,
+            camera_pitch_deg=cfg.camera_pitch_deg,
+        )
         self.sim = self.sims[0]
         self.intrinsics = D435_848x480
         self.cameras_per_instant = len(self.rig)
@@ -95,13 +92,13 @@ class SimProvider:
 
     def _render(self, i: int) -> SourceFrame:
         """Frame ``i``: trajectory pose ``i // cameras``, camera ``i % cameras`` of the rig."""
+        from glareguard.sim.rig import mount_base_pose
+
         pose_i, cam_i = divmod(i, len(self.rig))
         cam = self.rig[cam_i]
         x, y, yaw = (float(v) for v in self.trajectory.poses[pose_i])
-        c, s = math.cos(yaw), math.sin(yaw)
-        cx, cy = x + c * cam.x_m - s * cam.y_m, y + s * cam.x_m + c * cam.y_m
         sim = self.sims[cam_i]
-        f = sim.render(sim.camera_pose(cx, cy, yaw + math.radians(cam.yaw_deg)))
+        f = sim.render(sim.camera_pose(*mount_base_pose(cam, x, y, yaw)))
         return SourceFrame(depth_m=f.depth_m, T_world_camera=f.T_world_camera, rgb=f.rgb, camera_id=cam.id)
 
     def next(self) -> SourceFrame | None:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
+import threading
 from typing import Any
 
 import zenoh
@@ -18,6 +20,8 @@ from glareguard.bus.ring import RingBuffer, Sample
 from glareguard.bus.settings import BusSettings
 from glareguard.bus.transport import Closeable, Handle, QueryHandler, RingSubscription
 from glareguard.errors import TransportError
+
+log = logging.getLogger("glareguard.bus")
 
 
 def build_config(settings: BusSettings) -> zenoh.Config:
@@ -51,14 +55,54 @@ class _Wrapped(Handle):
         _quietly(self._inner, "undeclare")
 
 
+class ShmPool:
+    """The session's shared-memory pool, made on first use; ``buffer`` is None when it cannot help.
+
+    A full pool (subscribers still hold its buffers) or a host without usable /dev/shm falls back to
+    an ordinary put: shared memory saves copies, it never decides whether a sample is sent.
+    """
+
+    def __init__(self, size_bytes: int, min_bytes: int) -> None:
+        self.size_bytes = size_bytes
+        self.min_bytes = min_bytes
+        self._provider: Any = None
+        self._failed = size_bytes == 0
+        self._lock = threading.Lock()
+        self.shm_puts = 0
+        self.plain_puts = 0
+
+    def buffer(self, payload: bytes) -> Any:
+        """A ZBytes in shared memory holding ``payload``, or None (send it as it is)."""
+        if self._failed or len(payload) < self.min_bytes or len(payload) > self.size_bytes:
+            return None
+        with self._lock:
+            if self._provider is None:
+                try:
+                    self._provider = zenoh.shm.ShmProvider.default_backend(self.size_bytes)
+                except Exception as exc:  # zenoh raises its own error types here, not only ZError
+                    self._failed = True
+                    log.warning("no zenoh shared memory (%s): large payloads go over the network", exc)
+                    return None
+            try:
+                buf = self._provider.alloc(len(payload), zenoh.shm.GarbageCollect(zenoh.shm.Defragment()))
+            except Exception:
+                self.plain_puts += 1
+                return None  # pool full
+        buf[:] = payload
+        self.shm_puts += 1
+        return zenoh.ZBytes(buf)
+
+
 class ZenohPublisher(Handle):
-    def __init__(self, session: zenoh.Session, key: str) -> None:
+    def __init__(self, session: zenoh.Session, key: str, pool: ShmPool | None = None) -> None:
         self.key = key
+        self._pool = pool
         self._pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
 
     def put(self, payload: bytes) -> None:
+        shm = self._pool.buffer(payload) if self._pool is not None else None
         try:
-            self._pub.put(payload)
+            self._pub.put(payload if shm is None else shm)
         except zenoh.ZError as exc:
             raise TransportError(f"publish on {self.key} failed: {exc}") from exc
 
@@ -122,6 +166,7 @@ class ZenohTransport(Handle):
                 f"connect {self.settings.connect}): {exc}"
             ) from exc
         self._handles: list[Handle] = []
+        self.shm = ShmPool(self.settings.shm_pool_bytes, self.settings.shm_min_bytes)
 
     def _track(self, make: Any, what: str) -> Any:
         if self._closed:
@@ -134,7 +179,7 @@ class ZenohTransport(Handle):
         return handle
 
     def publisher(self, key: str) -> ZenohPublisher:
-        return self._track(lambda: ZenohPublisher(self.session, key), f"publisher {key}")  # type: ignore[no-any-return]
+        return self._track(lambda: ZenohPublisher(self.session, key, self.shm), f"publisher {key}")  # type: ignore[no-any-return]
 
     def subscribe(self, key_expr: str, capacity: int = 1) -> ZenohSubscription:
         return self._track(  # type: ignore[no-any-return]

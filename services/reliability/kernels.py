@@ -167,22 +167,25 @@ def _upsample_quantised(
     zero = np.float32(0.0)
     one = np.float32(1.0)
     half = np.float32(0.5)
+    # the row blend of each source column once per output row, then the column blend per pixel: the
+    # same float32 operations as resize._bilinear (left/right are the row blends at c0/c1)
+    blend = np.empty(small.shape[1], np.float32)
     for i in range(out.shape[0]):
-        a = small[r0[i]]
-        b = small[r1[i]]
-        w_r = wr[i]
+        if identity:
+            blend[:] = small[i]
+        else:
+            a = small[r0[i]]
+            b = small[r1[i]]
+            w_r = wr[i]
+            for c in range(small.shape[1]):
+                blend[c] = a[c] + (b[c] - a[c]) * w_r
         for j in range(out.shape[1]):
             if identity:
-                v = small[i, j]
+                v = blend[j]
             else:
-                w_c = wc[j]
-                tl = a[c0[j]]
-                bl = b[c0[j]]
-                tr = a[c1[j]]
-                br = b[c1[j]]
-                left = tl + (bl - tl) * w_r
-                right = tr + (br - tr) * w_r
-                v = left + (right - left) * w_c
+                left = blend[c0[j]]
+                right = blend[c1[j]]
+                v = left + (right - left) * wc[j]
             if v != v:
                 out[i, j] = 0
                 continue

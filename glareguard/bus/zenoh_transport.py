@@ -68,12 +68,15 @@ class ShmPool:
         self._provider: Any = None
         self._failed = size_bytes == 0
         self._lock = threading.Lock()
-        self.shm_puts = 0
-        self.plain_puts = 0
+        self.shm_puts = 0  # large payloads sent from the pool ...
+        self.plain_puts = 0  # ... and sent as they are (no pool, pool full, larger than the pool)
 
     def buffer(self, payload: bytes) -> Any:
         """A ZBytes in shared memory holding ``payload``, or None (send it as it is)."""
-        if self._failed or len(payload) < self.min_bytes or len(payload) > self.size_bytes:
+        if len(payload) < self.min_bytes:
+            return None
+        if self._failed or len(payload) > self.size_bytes:
+            self.plain_puts += 1
             return None
         with self._lock:
             if self._provider is None:
@@ -81,6 +84,7 @@ class ShmPool:
                     self._provider = zenoh.shm.ShmProvider.default_backend(self.size_bytes)
                 except Exception as exc:  # zenoh raises its own error types here, not only ZError
                     self._failed = True
+                    self.plain_puts += 1
                     log.warning("no zenoh shared memory (%s): large payloads go over the network", exc)
                     return None
             try:

@@ -44,3 +44,40 @@ def test_unreachable_router_and_bad_config_raise_transport_error(router_endpoint
         ZenohTransport(BusSettings(mode="client", connect=[router_endpoint]))
     with pytest.raises(TransportError):
         ZenohTransport(BusSettings(mode="peer", listen=["bogus/endpoint"], connect=[]))
+
+
+@pytest.mark.parametrize("pool_bytes", [8 * 1024 * 1024, 0, 100_000], ids=["pool", "no-pool", "too-small"])
+def test_large_payloads_through_shared_memory_arrive_whole(router_endpoint: str, pool_bytes: int) -> None:
+    """Frames-sized payloads from a shared-memory pool reach a peer on this host byte for byte; without a
+    pool, or larger than it, they go as ordinary puts; small payloads never use it."""
+    shm = {"transport/shared_memory/enabled": True}
+    router = BusSettings(mode="router", listen=[router_endpoint], connect=[], overrides=shm)
+    peer = BusSettings(
+        mode="peer",
+        listen=["tcp/127.0.0.1:0"],
+        connect=[router_endpoint],
+        overrides=shm,
+        shm_pool_bytes=pool_bytes,
+    )
+    with ZenohTransport(router), ZenohTransport(peer) as a, ZenohTransport(peer) as b:
+        sub = b.subscribe("t/frames", capacity=64)
+        pub = a.publisher("t/frames")
+
+        def probe() -> Sample | None:
+            pub.put(b"probe")
+            return sub.recv(timeout_s=0.05)
+
+        wait_for(probe, 5.0, "first sample")
+        sub.drain()
+        frames = [bytes([i]) * 1_700_000 + bytes(range(256)) for i in range(40)]
+        for f in frames:
+            pub.put(f)
+        got = [sub.recv(timeout_s=5.0) for _ in frames]
+        assert [g.payload if g is not None else None for g in got] == frames
+        assert a.shm.shm_puts + a.shm.plain_puts == 40
+        if pool_bytes >= 2_000_000:
+            # a burst can outrun the pool (buffers come back once the subscriber drops them): those
+            # frames go as ordinary puts, and still arrive
+            assert a.shm.shm_puts >= 4
+        else:
+            assert a.shm.shm_puts == 0 and a.shm.plain_puts == 40

@@ -31,7 +31,7 @@ def test_resized_model_runs_at_its_new_input(tmp_path: Path) -> None:
     rng = np.random.default_rng(1)
     depth = rng.uniform(0.5, 5.0, (120, 212)).astype(np.float32)
     r = est.predict(rng.integers(0, 256, (120, 212, 3), dtype=np.uint8), depth, depth)
-    assert r.shape == (120, 212) and 0.0 <= float(r.min()) and float(r.max()) <= 1.0
+    assert r.shape == (120, 212) and float(r.min()) >= 0.0 and float(r.max()) <= 1.0
 
 
 @pytest.mark.parametrize(("h", "w"), [(120, 160), (128, 200), (0, 224), (-16, 32)])

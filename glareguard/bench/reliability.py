@@ -1,4 +1,5 @@
-"""DRM-Net latency at 320x240: ONNX Runtime CPU (1 and 2 threads), CUDA when present, PyTorch eager.
+"""DRM-Net latency at 320x240: ONNX Runtime CPU (1 and 2 threads), CUDA when present, PyTorch eager;
+then the reliability service's whole per-frame work at 848x480 for both shipped models (``frame_cases``).
 
 One ``run_benchmark`` call measures every configuration on the same input in the same process, so the
 figures are comparable with each other; across runs on a shared host they are not (docs/design.md
@@ -87,6 +88,64 @@ def _torch_case(
     return res
 
 
+def _frame_case(model: Path, threads: int, path: str, runs: int, warmup: int) -> dict[str, Any]:
+    """One 848x480 frame through the service's whole per-frame work: wall and CPU time per frame.
+
+    ``path`` "wire": ``ReliabilityEstimator.predict_wire`` (uint16 depth in, uint8 map out, the
+    compiled passes); "numpy": the numpy recipe it replaced (float depth, ``preprocess_numpy``, infer,
+    ``postprocess``, then the uint8 quantisation), on the same frame and model.
+    """
+    from glareguard.services.reliability.estimator import (
+        ReliabilityEstimator,
+        infer,
+        postprocess,
+        preprocess_numpy,
+    )
+
+    rng = np.random.default_rng(1)
+    units = rng.integers(300, 6000, (480, 848)).astype(np.uint16)
+    units[rng.random(units.shape) < 0.1] = 0
+    prev = units.copy()
+    rgb = rng.integers(0, 256, (480, 848, 3), dtype=np.uint8)
+    for arr in (units, prev, rgb):
+        arr.flags.writeable = False  # as decoded from the wire
+    est = ReliabilityEstimator(model, threads=threads)
+    est.setup()
+    meta = est.metadata
+
+    def wire() -> None:
+        est.predict_wire(rgb, units, 1000.0, prev)
+
+    def numpy_path() -> None:
+        d = units.astype(np.float32) * np.float32(1e-3)
+        p = prev.astype(np.float32) * np.float32(1e-3)
+        r = postprocess(infer(est._session, preprocess_numpy(rgb, d, p, meta)), 480, 848)
+        np.clip(r * np.float32(255.0) + np.float32(0.5), 0.0, 255.5).astype(np.uint8)
+
+    fn = wire if path == "wire" else numpy_path
+    for _ in range(warmup):
+        fn()
+    cpu0 = time.process_time()
+    res = _time(fn, runs, 0)
+    res["cpu_ms_per_frame"] = (time.process_time() - cpu0) / runs * 1e3
+    res.update({"model": meta.model_id, "input_hw": [meta.input_height, meta.input_width]})
+    res.update({"path": path, "threads": threads, "frame_hw": [480, 848]})
+    return res
+
+
+def frame_benchmark(runs: int = 100, warmup: int = 10) -> list[dict[str, Any]]:
+    """The per-frame cases of both shipped models (and the numpy path of drm_net), 1 and 2 threads,
+    interleaved model by model in one process so that they compare."""
+    from glareguard.services.reliability.model_file import shipped_model_path
+
+    cases = []
+    for threads in (1, 2):
+        cases.append(_frame_case(shipped_model_path("drm_net"), threads, "numpy", runs, warmup))
+        for name in ("drm_net", "drm_net_fast"):
+            cases.append(_frame_case(shipped_model_path(name), threads, "wire", runs, warmup))
+    return cases
+
+
 def run_benchmark(model: Path | None = None, runs: int = 200, warmup: int = 20) -> dict[str, Any]:
     """Measure every available configuration; returns the JSON-ready result."""
     import onnxruntime as ort
@@ -120,5 +179,6 @@ def run_benchmark(model: Path | None = None, runs: int = 200, warmup: int = 20) 
         },
         "goal_median_ms_2_threads": 6.0,
         "cases": cases,
+        "frame_cases": frame_benchmark(max(20, runs // 2), 10),
         "skipped": skipped,
     }

@@ -652,6 +652,19 @@ def bench_reliability_cmd(
             f"{c['p99_ms']:.2f}",
         )
     console.print(table)
+    frames = Table(title="one 848x480 frame: preprocess + infer + upsample + quantise")
+    for col in ("model", "input", "path", "threads", "median ms", "CPU ms / frame"):
+        frames.add_column(col)
+    for c in res["frame_cases"]:
+        frames.add_row(
+            c["model"],
+            "x".join(str(v) for v in c["input_hw"]),
+            c["path"],
+            str(c["threads"]),
+            f"{c['median_ms']:.2f}",
+            f"{c['cpu_ms_per_frame']:.2f}",
+        )
+    console.print(frames)
     machine = res["machine"]
     console.print(f"load average (1 min) {machine['load_average_1m']:.2f} on {machine['cpus']} CPUs")
     for s in res["skipped"]:

@@ -68,6 +68,17 @@ class Header(_Message):
         return self.model_copy(update={"timings_ms": merged})
 
 
+def quantise_depth(depth_m: npt.NDArray[np.float32], depth_scale: float) -> npt.NDArray[np.uint16]:
+    """float32 metres -> uint16 units of ``1 / depth_scale`` m, rounded half up; NaN, negative and
+    values past 65535 units -> 0 (no measurement)."""
+    with np.errstate(over="ignore", invalid="ignore"):  # huge values overflow to inf: dropped below
+        scaled = np.asarray(depth_m, dtype=np.float32) * np.float32(depth_scale)
+    # NaN compares false, so it lands in the 0 (no measurement) branch with negatives and overflow
+    keep = (scaled >= 0) & (scaled <= 65535)
+    units: npt.NDArray[np.uint16] = np.where(keep, scaled + np.float32(0.5), np.float32(0)).astype(np.uint16)
+    return units
+
+
 class CameraInfo(_Message):
     """Pinhole intrinsics of the depth image (pixels)."""
 
@@ -138,18 +149,33 @@ class RgbdFrame(_Message):
         rgb: npt.NDArray[np.uint8] | None = None,
         camera_id: str = DEFAULT_CAMERA_ID,
     ) -> RgbdFrame:
-        """Quantise float32 metres to uint16 at ``intrinsics.depth_scale`` (values past 65535 units -> 0)."""
-        with np.errstate(over="ignore", invalid="ignore"):  # huge values overflow to inf: dropped below
-            scaled = np.asarray(depth_m, dtype=np.float32) * np.float32(intrinsics.depth_scale)
-        # NaN compares false, so it lands in the 0 (no measurement) branch with negatives and overflow
-        keep = (scaled >= 0) & (scaled <= 65535)
-        units = np.where(keep, scaled + np.float32(0.5), np.float32(0)).astype(np.uint16)  # round half up
+        """Quantise float32 metres to uint16 at ``intrinsics.depth_scale`` (``quantise_depth``)."""
+        return cls.from_units(
+            header,
+            intrinsics,
+            quantise_depth(depth_m, intrinsics.depth_scale),
+            T_world_camera,
+            rgb,
+            camera_id,
+        )
+
+    @classmethod
+    def from_units(
+        cls,
+        header: Header,
+        intrinsics: Intrinsics,
+        depth_units: npt.NDArray[np.uint16],
+        T_world_camera: npt.NDArray[np.float64],
+        rgb: npt.NDArray[np.uint8] | None = None,
+        camera_id: str = DEFAULT_CAMERA_ID,
+    ) -> RgbdFrame:
+        """A frame from uint16 depth already in ``1 / intrinsics.depth_scale`` metres (a sensor's own)."""
         return cls(
             header=header,
             camera_id=camera_id,
             camera=CameraInfo.from_intrinsics(intrinsics),
             depth_scale=intrinsics.depth_scale,
-            depth=units,
+            depth=depth_units,
             rgb=rgb,
             T_world_camera=np.asarray(T_world_camera, dtype=np.float64),
         )

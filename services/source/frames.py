@@ -34,6 +34,9 @@ class SourceFrame:
     media_time_s: float | None = None  # recording timestamp (pacing); None: pace at rate_hz
     stamp_ns: int | None = None  # the capture stamp to publish; None: the host clock at publishing
     camera_id: str = DEFAULT_CAMERA_ID  # the rig's camera that took it
+    # the wire's uint16 depth at the provider's depth_scale, when the provider has it: published as is
+    # (it must be depth_m quantised, schemas.messages.quantise_depth), so no frame is quantised twice
+    depth_units: npt.NDArray[np.uint16] | None = None
 
 
 class FrameProvider(Protocol):
@@ -87,11 +90,13 @@ class SimProvider:
             log.info(
                 "pre-rendering %d frames x %d cameras of %s at %s", n, len(self.rig), cfg.scene, cfg.glare
             )
-            self._cache = [self._render(i) for i in range(n * len(self.rig))]
+            # quantised once here, not at every replay of the loop
+            self._cache = [self._render(i, quantise=True) for i in range(n * len(self.rig))]
             log.info("pre-rendering done")
 
-    def _render(self, i: int) -> SourceFrame:
+    def _render(self, i: int, quantise: bool = False) -> SourceFrame:
         """Frame ``i``: trajectory pose ``i // cameras``, camera ``i % cameras`` of the rig."""
+        from glareguard.schemas.messages import quantise_depth
         from glareguard.sim.rig import mount_base_pose
 
         pose_i, cam_i = divmod(i, len(self.rig))
@@ -99,7 +104,10 @@ class SimProvider:
         x, y, yaw = (float(v) for v in self.trajectory.poses[pose_i])
         sim = self.sims[cam_i]
         f = sim.render(sim.camera_pose(*mount_base_pose(cam, x, y, yaw)))
-        return SourceFrame(depth_m=f.depth_m, T_world_camera=f.T_world_camera, rgb=f.rgb, camera_id=cam.id)
+        units = quantise_depth(f.depth_m, self.intrinsics.depth_scale) if quantise else None
+        return SourceFrame(
+            depth_m=f.depth_m, T_world_camera=f.T_world_camera, rgb=f.rgb, camera_id=cam.id, depth_units=units
+        )
 
     def next(self) -> SourceFrame | None:
         instant, cam_i = divmod(self._i, len(self.rig))
@@ -187,12 +195,10 @@ class RealSenseProvider:
 
     def next(self) -> SourceFrame | None:
         frames = self._align.process(self._pipe.wait_for_frames(5000))
-        depth = (
-            np.asanyarray(frames.get_depth_frame().get_data()).astype(np.float32)
-            / self.intrinsics.depth_scale
-        )
+        units = np.array(frames.get_depth_frame().get_data(), dtype=np.uint16)  # z16 at depth_scale
+        depth = units.astype(np.float32) / np.float32(self.intrinsics.depth_scale)
         rgb = np.asanyarray(frames.get_color_frame().get_data()).astype(np.uint8)
-        return SourceFrame(depth_m=depth.astype(np.float32), T_world_camera=self._pose, rgb=rgb)
+        return SourceFrame(depth_m=depth, T_world_camera=self._pose, rgb=rgb, depth_units=units)
 
     def close(self) -> None:
         self._pipe.stop()

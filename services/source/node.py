@@ -49,14 +49,14 @@ class SourceNode:
         seq = self._cam_seq.get(frame.camera_id, 0)
         self._cam_seq[frame.camera_id] = seq + 1
         header = self.base.header(seq, stamp)
-        msg = RgbdFrame.from_metres(
-            header,
-            self.provider.intrinsics,
-            frame.depth_m,
-            frame.T_world_camera,
-            frame.rgb if self.settings.include_rgb else None,
-            camera_id=frame.camera_id,
-        )
+        rgb = frame.rgb if self.settings.include_rgb else None
+        k = self.provider.intrinsics
+        if frame.depth_units is not None:
+            msg = RgbdFrame.from_units(
+                header, k, frame.depth_units, frame.T_world_camera, rgb, frame.camera_id
+            )
+        else:
+            msg = RgbdFrame.from_metres(header, k, frame.depth_m, frame.T_world_camera, rgb, frame.camera_id)
         # the encode cost counts against this frame's latency: the stamp stays the capture time
         self._pub.put(codec.encode(msg, self.settings.max_message_bytes))
         self.base.counters["frames_out"] += 1

@@ -100,3 +100,27 @@ def test_up_cameras_sets_the_rig_and_one_reliability_slot_per_camera() -> None:
     single = Supervisor(UpOptions())
     assert not any("rig_cameras" in s for s in single.sets("source"))
     assert not any("frame_buffer" in s for s in single.sets("reliability"))
+
+
+def test_prerendered_sim_frames_are_quantised_once_and_publish_the_same_depth() -> None:
+    """The cache holds each frame's uint16 depth; what goes on the wire is what from_metres would send."""
+    from glareguard.schemas.messages import Header, quantise_depth
+
+    cfg = SimSourceSettings(prerender_frames=2, rig_cameras=2)
+    provider = SimProvider(cfg, 30.0)
+    bus = MemoryTransport()
+    out = bus.subscribe(keys.rgbd(RID), capacity=10)
+    node = SourceNode(SourceSettings(robot_id=RID, kind="sim", sim=cfg), bus, provider)
+    for _ in range(4):
+        frame = provider.next()
+        assert frame is not None and frame.depth_units is not None
+        assert np.array_equal(
+            frame.depth_units, quantise_depth(frame.depth_m, provider.intrinsics.depth_scale)
+        )
+        node.publish(frame)
+        sent = codec.decode(out.recv(0.0).payload, RgbdFrame)  # type: ignore[union-attr]
+        want = RgbdFrame.from_metres(
+            Header(robot_id=RID, seq=0, stamp_ns=0), provider.intrinsics, frame.depth_m, frame.T_world_camera
+        )
+        assert sent.camera_id == frame.camera_id and np.array_equal(sent.depth, want.depth)
+    node.close()

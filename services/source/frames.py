@@ -37,6 +37,7 @@ class SourceFrame:
     # the wire's uint16 depth at the provider's depth_scale, when the provider has it: published as is
     # (it must be depth_m quantised, schemas.messages.quantise_depth), so no frame is quantised twice
     depth_units: npt.NDArray[np.uint16] | None = None
+    intrinsics: Intrinsics | None = None  # this frame's camera model; None: the provider's
 
 
 class FrameProvider(Protocol):

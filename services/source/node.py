@@ -50,7 +50,7 @@ class SourceNode:
         self._cam_seq[frame.camera_id] = seq + 1
         header = self.base.header(seq, stamp)
         rgb = frame.rgb if self.settings.include_rgb else None
-        k = self.provider.intrinsics
+        k = self.provider.intrinsics if frame.intrinsics is None else frame.intrinsics
         if frame.depth_units is not None:
             msg = RgbdFrame.from_units(
                 header, k, frame.depth_units, frame.T_world_camera, rgb, frame.camera_id

@@ -13,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Generator
 from pathlib import Path
 
+import numpy as np
+
 from glareguard.camera import Intrinsics
 from glareguard.errors import RecordingError
 from glareguard.interop.bags import BagPlan, BagReader, intrinsics_of, iter_frames, plan_import
@@ -127,11 +129,15 @@ class McapReplayProvider:
         )
         if msg is None:
             return None
+        # a rig's recording interleaves its cameras: each frame keeps its camera, model and uint16 depth
         return SourceFrame(
             depth_m=msg.depth_m(),
             T_world_camera=msg.T_world_camera,
             rgb=msg.rgb,
             media_time_s=msg.header.stamp_ns / 1e9,
+            camera_id=msg.camera_id,
+            depth_units=msg.depth if msg.depth.dtype == np.uint16 else None,
+            intrinsics=msg.intrinsics(),
         )
 
     def close(self) -> None:

@@ -51,6 +51,7 @@ def test_bag_provider_replays_with_poses_and_loops(tmp_path: Path, storage: str)
 
 def test_mcap_replay_of_a_recorded_run(tmp_path: Path) -> None:
     k = Intrinsics(width=8, height=6, fx=5, fy=5, cx=3.5, cy=2.5, depth_scale=1000)
+    k_left = Intrinsics(width=8, height=6, fx=4, fy=4, cx=3.5, cy=2.5, depth_scale=1000)
     bus = MemoryTransport()
     path = tmp_path / "run.mcap"
     sent = []
@@ -60,8 +61,10 @@ def test_mcap_replay_of_a_recorded_run(tmp_path: Path) -> None:
             pose = np.eye(4)
             pose[0, 3] = seq
             depth = np.full((6, 8), 1.0 + seq, np.float32)
+            # the last frame is a second camera of the rig, with its own model
+            cam, kk = ("front", k) if seq < 2 else ("left", k_left)
             msg = RgbdFrame.from_metres(
-                Header(robot_id="r1", seq=seq, stamp_ns=(seq + 1) * 10**9), k, depth, pose
+                Header(robot_id="r1", seq=seq, stamp_ns=(seq + 1) * 10**9), kk, depth, pose, camera_id=cam
             )
             sent.append(msg)
             bus.publisher(keys.rgbd("r1")).put(codec.encode(msg))
@@ -80,5 +83,7 @@ def test_mcap_replay_of_a_recorded_run(tmp_path: Path) -> None:
             fr.T_world_camera, msg.T_world_camera
         )
         assert fr.media_time_s == msg.header.stamp_ns / 1e9
+        assert fr.camera_id == msg.camera_id and fr.intrinsics == msg.intrinsics()
+        assert fr.depth_units is not None and np.array_equal(fr.depth_units, msg.depth)
     with pytest.raises(RecordingError, match="no RgbdFrame messages of robot 'nobody'"):
         McapReplayProvider(path, robot_id="nobody")

@@ -124,3 +124,18 @@ def test_prerendered_sim_frames_are_quantised_once_and_publish_the_same_depth() 
         )
         assert sent.camera_id == frame.camera_id and np.array_equal(sent.depth, want.depth)
     node.close()
+
+
+def test_a_frame_with_its_own_camera_model_is_published_with_it() -> None:
+    from glareguard.camera import Intrinsics
+
+    k_left = Intrinsics(width=K.width, height=K.height, fx=K.fx * 0.5, fy=K.fy * 0.5, cx=K.cx, cy=K.cy)
+    bus = MemoryTransport()
+    out = bus.subscribe(keys.rgbd(RID), capacity=10)
+    node = SourceNode(SourceSettings(robot_id=RID, kind="sim"), bus, Rig())
+    depth = np.full(K.shape, 1.0, np.float32)
+    node.publish(SourceFrame(depth, np.eye(4), None, camera_id="front"))
+    node.publish(SourceFrame(depth, np.eye(4), None, camera_id="left", intrinsics=k_left))
+    sent = [codec.decode(s.payload, RgbdFrame) for s in out.drain()]  # type: ignore[attr-defined]
+    assert [(m.camera_id, m.intrinsics()) for m in sent] == [("front", K), ("left", k_left)]
+    node.close()

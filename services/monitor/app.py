@@ -57,6 +57,7 @@ def _event(state: MonitorState) -> dict[str, Any]:
         "ungated_in_window": health["ungated_in_window"],
         "gate_window_s": health["gate_window_s"],
         "costmap_age_s": health["costmap_age_s"],
+        "cameras": health["cameras"],
         "costmap_seq": None if meta is None else meta["seq"],
         "e2e_p50_ms": lat.get("p50"),
         "e2e_p99_ms": lat.get("p99"),

@@ -55,6 +55,8 @@ DASHBOARD_HTML = """<!doctype html>
    <div class="card"><h3>End-to-end latency (ms)</h3><canvas id="chart" width="300" height="120"></canvas>
     <div class="small"><span style="color:#1565c0">p50</span> · <span style="color:#c62828">p99</span></div></div>
   </div>
+  <div class="card"><h3>Cameras</h3><table id="cameras"></table>
+   <div class="small">newest costmap fresh or stale · gated share of the window's costmaps · age</div></div>
  </div>
 </div>
 <p class="small"><a href="/health">health</a> · <a href="/slowdown">slowdown</a> · <a href="/robots">robots</a> ·
@@ -109,6 +111,10 @@ function show(d){last=Date.now();const ok=d.status==="ok";
  $("services").replaceChildren(...Object.entries(d.services).map(([n,e])=>{const tr=document.createElement("tr");
   [[n,""],[e.healthy?"healthy":"unhealthy",e.healthy?"ok":"degraded"],[e.state??"–",""]].forEach(([t,c])=>{
    const td=document.createElement("td");td.textContent=t;if(c)td.className=c;tr.appendChild(td);});return tr;}));
+ $("cameras").replaceChildren(...Object.entries(d.cameras||{}).map(([n,c])=>{const tr=document.createElement("tr");
+  const gs=c.gated_share==null?"–":Math.round(c.gated_share*100)+" %";
+  [[n,""],[c.healthy?"fresh":"STALE",c.healthy?"ok":"degraded"],[gs+" of "+c.costmaps_in_window,c.ungated_in_window?"degraded":""],
+   [fmt(c.costmap_age_s,2)+" s",""]].forEach(([t,k])=>{const td=document.createElement("td");td.textContent=t;if(k)td.className=k;tr.appendChild(td);});return tr;}));
  hist.push([d.e2e_p50_ms,d.e2e_p99_ms]);if(hist.length>120)hist.shift();draw();
  if(d.costmap_seq!=null)refresh("costmap","/costmap.png");refresh("rel","/reliability.png");
  $("cminfo").textContent=d.costmap_seq==null?"no costmap yet":"seq "+d.costmap_seq+" · "+d.method;

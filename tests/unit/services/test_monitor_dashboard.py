@@ -25,6 +25,7 @@ def test_page_shows_state_reasons_method_gated_share_and_effective_slowdown() ->
         "d.effective_active",
         "d.effective_reasons",
         "d.slowdown_reason",
+        "d.cameras",  # one row per camera of the rig: fresh or stale, gated share
     ):
         assert field in DASHBOARD_HTML, field
     assert 'id="banner"' in DASHBOARD_HTML and "#banner.degraded{background:#b71c1c}" in DASHBOARD_HTML

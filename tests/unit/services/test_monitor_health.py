@@ -228,6 +228,9 @@ def test_http_health_robots_and_events_carry_the_reasons() -> None:
     assert snap["status"] == "degraded" and snap["reasons"] == ["ungated_frames"]
     assert snap["gated_share"] == 0.0 and snap["method"] == "validity_gating"
     assert snap["problems"][0].startswith("1 of 1 costmaps")
+    # the dashboard's per-camera table: the one camera, its gated share and count
+    cam = snap["cameras"]["front"]
+    assert cam["gated_share"] == 0.0 and cam["costmaps_in_window"] == 1 and cam["healthy"] is True
     meta = get(app, "/costmap").json()
     assert meta["gated"] is False and meta["robot_pose"] == [0.5, 0.25, 0.0] and meta["frame_id"] == "odom"
 

@@ -60,8 +60,15 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         camera_pitch: float = typer.Option(
             -10.0, "--camera-pitch", help="Camera pitch (deg, negative = down)."
         ),
+        cameras: int = typer.Option(
+            1,
+            "--cameras",
+            help="Cameras of the standard rig (front, left, right, rear): 1 writes a TUM recording, "
+            "2-4 a rig recording (rig.yaml and one TUM recording per camera).",
+        ),
     ) -> None:
-        """Drive the robot along a collision-free trajectory and write a TUM RGB-D recording to --out."""
+        """Drive the robot along a collision-free trajectory and write a TUM RGB-D recording to --out
+        (with --cameras 2-4, a rig recording of the first N cameras of the standard rig)."""
         if ctx.invoked_subcommand is not None:
             return
         from rich.console import Console
@@ -77,7 +84,33 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
             raise InputError(
                 "--out DIR is required to write a recording (or use a subcommand: stats, corpus)"
             )
+        if not 1 <= cameras <= 4:
+            raise InputError(f"--cameras must be 1-4 (front, left, right, rear), got {cameras}")
         k = _intrinsics(width, height)
+        if cameras > 1:
+            from glareguard.services.source.settings import STANDARD_RIG
+            from glareguard.sim.sequence import record_rig_sequence
+
+            rig = STANDARD_RIG[:cameras]
+            prog, task = _progress(f"{scene} {glare} x{cameras}", frames * cameras)
+            with prog:
+                path = record_rig_sequence(
+                    out,
+                    scene,
+                    glare,
+                    frames,
+                    rig,
+                    seed=seed,
+                    intrinsics=k,
+                    overwrite=overwrite,
+                    progress=lambda i: prog.update(task, completed=i + 1),
+                    camera_height_m=camera_height,
+                    camera_pitch_deg=camera_pitch,
+                )
+            Console().print(
+                f"wrote {frames} frames x {cameras} cameras ({', '.join(c.id for c in rig)}) to {path}"
+            )
+            return
         prog, task = _progress(f"{scene} {glare}", frames)
         with prog:
             path = record_sequence(

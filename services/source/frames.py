@@ -1,4 +1,5 @@
-"""Frame providers of the source service: the simulator, a TUM-layout recording, a live RealSense.
+"""Frame providers of the source service: the simulator, a TUM-layout recording or a rig of them
+(``glareguard.recording.rig``, chosen when the folder holds ``rig.yaml``), a live RealSense.
 
 Each provider has ``intrinsics`` and ``next()`` returning a ``SourceFrame`` (or None at the end) and,
 for recordings, the recording time of the frame so the node can pace in real time.
@@ -162,6 +163,55 @@ class RecordingProvider:
         pass
 
 
+class RigRecordingProvider:
+    """Frames of a rig recording (``glareguard.recording.rig``: ``rig.yaml`` and one TUM-layout
+    recording per camera), all cameras merged in timestamp order; each frame carries its camera's id
+    and camera model, and its recording time paces it (a rig's cameras at one instant go out together).
+    """
+
+    def __init__(self, cfg: RecordingSourceSettings) -> None:
+        from glareguard.recording import read_rig
+
+        if cfg.path is None:
+            raise ServiceError("source kind 'recording' needs recording.path (a TUM-layout or rig folder)")
+        self.rig = read_rig(cfg.path)
+        self.intrinsics = self.rig.intrinsics(self.rig.cameras[0])
+        self.loop = cfg.loop
+        self._mount = mount_pose(cfg.camera_height_m, cfg.camera_pitch_deg)
+        for cid, rec in self.rig.recordings.items():
+            if not rec.has_poses:
+                log.warning(
+                    "rig %s camera %s has no groundtruth poses: using the fixed mount pose", cfg.path, cid
+                )
+        self._i = 0
+        self._offset_s = 0.0
+
+    def next(self) -> SourceFrame | None:
+        n = len(self.rig)
+        if self._i >= n:
+            if not self.loop:
+                return None
+            ts = np.unique(self.rig.timestamps)
+            step = float(np.median(np.diff(ts))) if len(ts) > 1 else 1.0
+            self._offset_s += float(ts[-1] - ts[0]) + step
+            self._i = 0
+        rf = self.rig.frame(self._i)
+        self._i += 1
+        f = rf.frame
+        pose = f.T_world_camera if f.T_world_camera is not None else self._mount
+        return SourceFrame(
+            depth_m=f.depth_m,
+            T_world_camera=pose,
+            rgb=f.rgb,
+            media_time_s=f.timestamp + self._offset_s,
+            camera_id=rf.camera_id,
+            intrinsics=rf.intrinsics,
+        )
+
+    def close(self) -> None:
+        pass
+
+
 class RealSenseProvider:
     """A live D435 through pyrealsense2 (the ``realsense`` extra), depth aligned to colour."""
 
@@ -209,6 +259,11 @@ def make_provider(settings: SourceSettings) -> FrameProvider:
     if settings.kind == "sim":
         return SimProvider(settings.sim, settings.rate_hz)
     if settings.kind == "recording":
+        from glareguard.recording import is_rig
+
+        path = settings.recording.path
+        if path is not None and is_rig(path):  # a folder with rig.yaml: one recording per camera
+            return RigRecordingProvider(settings.recording)
         return RecordingProvider(settings.recording)
     if settings.kind in ("bag", "mcap"):
         from glareguard.services.source.replay import BagProvider, McapReplayProvider

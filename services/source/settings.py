@@ -64,7 +64,10 @@ class SimSourceSettings(_Section):
 
 
 class RecordingSourceSettings(_Section):
-    path: Path | None = Field(default=None, description="TUM-layout recording folder")
+    path: Path | None = Field(
+        default=None,
+        description="TUM-layout recording folder, or a rig folder (rig.yaml, one recording per camera)",
+    )
     realtime: bool = Field(
         default=True, description="pace by the recording's timestamps; false: as fast as possible"
     )

@@ -6,6 +6,8 @@ Frames follow docs/design.md section 2: the camera optical frame is x right, y d
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field
@@ -54,16 +56,36 @@ D435_848x480 = Intrinsics(width=848, height=480, fx=426.0, fy=426.0, cx=424.0, c
 
 
 def check_pose(pose: npt.NDArray[np.floating], name: str = "T_world_camera", tol: float = 1e-4) -> None:
-    """Raise ``InputError`` unless ``pose`` is a finite 4x4 rigid transform (orthonormal, det +1)."""
+    """Raise ``InputError`` unless ``pose`` is a finite 4x4 rigid transform (orthonormal, det +1).
+
+    The tests are ``np.allclose``'s (``|a - b| <= tol + 1e-5 |b|``) on R R^T against I and on the last
+    row, and ``|det R - 1| <= tol``, in plain Python on the 16 numbers: every message and every fused
+    frame is checked, and numpy's per-call overhead was most of the cost.
+    """
     arr = np.asarray(pose)
     if arr.shape != (4, 4):
         raise InputError(f"{name} must have shape (4, 4), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    m = arr.astype(np.float64).tolist()
+    if not all(math.isfinite(v) for row in m for v in row):
         raise InputError(f"{name} contains NaN or inf")
-    rot = arr[:3, :3].astype(np.float64)
-    if not np.allclose(rot @ rot.T, np.eye(3), atol=tol) or abs(float(np.linalg.det(rot)) - 1.0) > tol:
+
+    def close(a: float, b: float) -> bool:
+        return abs(a - b) <= tol + 1e-5 * abs(b)
+
+    r = [row[:3] for row in m[:3]]
+    orthonormal = all(
+        close(sum(r[i][k] * r[j][k] for k in range(3)), 1.0 if i == j else 0.0)
+        for i in range(3)
+        for j in range(3)
+    )
+    det = (
+        r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+        - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0])
+    )
+    if not orthonormal or abs(det - 1.0) > tol:
         raise InputError(f"{name} is not rigid: its rotation block is not orthonormal with determinant +1")
-    if not np.allclose(arr[3], [0.0, 0.0, 0.0, 1.0], atol=tol):
+    if not all(close(v, w) for v, w in zip(m[3], (0.0, 0.0, 0.0, 1.0), strict=True)):
         raise InputError(f"{name} last row must be [0, 0, 0, 1], got {arr[3].tolist()}")
 
 

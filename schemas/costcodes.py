@@ -34,5 +34,5 @@ def costs_to_occupancy_grid(costs: npt.NDArray[np.uint8]) -> npt.NDArray[np.int8
         from glareguard.errors import InputError
 
         raise InputError(f"costs must be uint8 Nav2 codes, got dtype {arr.dtype}")
-    out: npt.NDArray[np.int8] = OCCUPANCY_GRID_TABLE[arr]
+    out: npt.NDArray[np.int8] = OCCUPANCY_GRID_TABLE.take(arr)  # a lookup; take is faster than indexing
     return out

@@ -46,7 +46,7 @@ def import_cmd(
     bag: Annotated[
         Path, typer.Argument(help="rosbag2 directory (sqlite3 or MCAP storage) or a plain .mcap file")
     ],
-    out: Annotated[Path, typer.Option(help="output folder for the TUM-layout recording")],
+    out: Annotated[Path, typer.Option(help="output folder for the TUM-layout (or rig) recording")],
     depth_topic: Annotated[
         str | None, typer.Option(help="depth image topic (default: the one named *depth*)")
     ] = None,
@@ -62,12 +62,36 @@ def import_cmd(
     tf_tolerance: Annotated[
         float, typer.Option(help="max TF extrapolation past the first/last sample, s")
     ] = 0.1,
+    camera: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="a rig camera ID=DEPTH_TOPIC[,COLOR_TOPIC[,CAMERA_INFO_TOPIC]] (repeatable, in rig order; "
+            "colour and CameraInfo default to the topics beside the depth topic): writes a rig recording, "
+            "rig.yaml and one TUM recording per camera"
+        ),
+    ] = None,
 ) -> None:
-    """Convert a rosbag2 / MCAP bag (depth 16UC1 or 32FC1, colour, CameraInfo, TF) to a TUM recording."""
+    """Convert a rosbag2 / MCAP bag (depth 16UC1 or 32FC1, colour, CameraInfo, TF) to a TUM recording,
+    or with --camera (one per camera) to a rig recording."""
     _need("rosbags", "mcap")
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from glareguard.interop.bags import import_bag
+
+    if camera:
+        _import_rig(
+            bag,
+            out,
+            camera,
+            depth_topic,
+            color_topic,
+            camera_info_topic,
+            world_frame,
+            sync_tolerance,
+            min_pair_ratio,
+            tf_tolerance,
+        )
+        return
 
     with Progress(
         TextColumn("[bold]import"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=console
@@ -99,6 +123,61 @@ def import_cmd(
     table.add_row("colour topic", summary.topics.color)
     table.add_row("camera_info topic", summary.topics.camera_info)
     table.add_row("poses", f"{summary.camera_frame} in {summary.world_frame}")
+    console.print(table)
+
+
+def _import_rig(
+    bag: Path,
+    out: Path,
+    specs: list[str],
+    depth_topic: str | None,
+    color_topic: str | None,
+    camera_info_topic: str | None,
+    world_frame: str | None,
+    sync_tolerance: float,
+    min_pair_ratio: float,
+    tf_tolerance: float,
+) -> None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from glareguard.errors import InputError
+    from glareguard.interop.bags import import_rig, parse_camera_spec
+
+    if depth_topic or color_topic or camera_info_topic:
+        raise InputError(
+            "--camera names each camera's topics; leave out --depth-topic, --color-topic and --camera-info-topic"
+        )
+    cameras = [parse_camera_spec(s) for s in specs]
+    with Progress(
+        TextColumn("[bold]import"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=console
+    ) as progress:
+        task = progress.add_task("frames", total=None)
+
+        def on_frame(done: int, total: int) -> None:
+            progress.update(task, completed=done, total=total)
+
+        summary = import_rig(
+            bag,
+            out,
+            cameras,
+            world_frame=world_frame,
+            sync_tolerance_s=sync_tolerance,
+            min_pair_ratio=min_pair_ratio,
+            tf_tolerance_s=tf_tolerance,
+            on_frame=on_frame,
+        )
+    table = Table(title=f"imported {bag} as a rig recording: {summary.out}")
+    for col in ("camera", "frames", "depth / colour messages", "depth topic", "colour topic", "poses"):
+        table.add_column(col)
+    for cid, s in summary.cameras.items():
+        table.add_row(
+            cid,
+            str(s.frames),
+            f"{s.depth_frames} / {s.color_frames}",
+            s.topics.depth,
+            s.topics.color,
+            f"{s.camera_frame} in {s.world_frame}",
+        )
     console.print(table)
 
 

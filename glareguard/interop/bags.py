@@ -8,6 +8,10 @@ with the colour frame nearest in header time (within ``sync_tolerance_s``) and g
 samples). The output is the TUM RGB-D layout of docs/design.md section 2 (depth PNGs in millimetres,
 ``depth_scale`` 1000), written by ``glareguard.recording.write_recording`` (atomically).
 
+A rig (``import_rig``): several cameras, each a depth (+ colour, CameraInfo) topic set named by camera
+id, become a rig recording (``glareguard.recording.rig``: ``rig.yaml`` and one TUM-layout recording
+per camera, each with its own camera.yaml and its own camera's poses).
+
 Reading uses the ``rosbags`` package (pure Python, deserialises with the definitions stored in the
 bag) and, for MCAP files without ``metadata.yaml``, the ``mcap`` package.
 """
@@ -336,7 +340,27 @@ class BagFrame:
     T_world_camera: npt.NDArray[np.float64]
 
 
-def _choose_topics(reader: BagReader, depth: str | None, color: str | None, info: str | None) -> BagTopics:
+def _nearest(topic: str, candidates: list[str]) -> list[str]:
+    """The candidates sharing the longest leading path with ``topic`` (at least its first part), e.g.
+    ``/front/camera/color/image_raw`` for ``/front/camera/aligned_depth_to_color/image_raw``."""
+
+    def shared(t: str) -> int:
+        n = 0
+        for a, b in zip(topic.strip("/").split("/"), t.strip("/").split("/"), strict=False):
+            if a != b:
+                break
+            n += 1
+        return n
+
+    best = max((shared(t) for t in candidates), default=0)
+    return [t for t in candidates if shared(t) == best] if best > 0 else []
+
+
+def _choose_topics(
+    reader: BagReader, depth: str | None, color: str | None, info: str | None, near: bool = False
+) -> BagTopics:
+    """The depth, colour and CameraInfo topics; ``near``: an unnamed colour or CameraInfo topic is
+    looked for among those sharing the longest leading path with the depth topic (one camera of a rig)."""
     by_type: dict[str, list[str]] = {}
     for c in reader.connections:
         by_type.setdefault(c.msgtype, []).append(c.topic)
@@ -362,12 +386,16 @@ def _choose_topics(reader: BagReader, depth: str | None, color: str | None, info
 
     d = pick(depth, images, ("depth",), "depth")
     colour_candidates = [t for t in images if t != d and (color is not None or "depth" not in t.lower())]
+    if near and color is None:
+        colour_candidates = _nearest(d, colour_candidates)
     col = pick(color, colour_candidates, ("color", "colour", "rgb", "image"), "color")
     depth_ns = d.rsplit("/", 1)[0]
     i = info
     if i is None:
         same_ns = [t for t in infos if t.rsplit("/", 1)[0] == depth_ns]
         i = same_ns[0] if len(same_ns) == 1 else None
+    if i is None and near:
+        i = pick(None, _nearest(d, infos), ("depth",), "camera_info")
     i = pick(i, infos, ("depth",), "camera_info")
     return BagTopics(depth=d, color=col, camera_info=i)
 
@@ -394,9 +422,12 @@ def plan_import(
     sync_tolerance_s: float = 0.02,
     min_pair_ratio: float = 0.5,
     tf_tolerance_s: float = 0.1,
+    beside_depth: bool = False,
 ) -> tuple[BagReader, BagPlan]:
+    """Work out an import of one camera; ``beside_depth``: unnamed colour and CameraInfo topics are
+    looked for beside the depth topic (one camera of a rig)."""
     reader = BagReader(bag)
-    topics = _choose_topics(reader, depth_topic, color_topic, camera_info_topic)
+    topics = _choose_topics(reader, depth_topic, color_topic, camera_info_topic, beside_depth)
     tf_topics = {c.topic for c in reader.connections if c.msgtype == TF_TYPE}
     tf = TfBuffer(tolerance_s=tf_tolerance_s)
     camera: CameraModel | None = None
@@ -563,18 +594,7 @@ def import_bag(
         tf_tolerance_s,
     )
     total = len(plan.pairs)
-    info = {
-        "source": str(Path(bag).resolve()),
-        "topics": {
-            "depth": plan.topics.depth,
-            "color": plan.topics.color,
-            "camera_info": plan.topics.camera_info,
-        },
-        "world_frame": plan.world_frame,
-        "camera_frame": plan.camera.frame_id,
-        "distortion_model": plan.camera.distortion_model,
-        "distortion_coefficients": list(plan.camera.d),
-    }
+    info = _info(bag, plan)
 
     def progress(i: int) -> None:
         if on_frame is not None:
@@ -592,4 +612,143 @@ def import_bag(
         plan.topics,
         plan.world_frame,
         plan.camera.frame_id,
+    )
+
+
+def _info(bag: Path, plan: BagPlan) -> dict[str, Any]:
+    return {
+        "source": str(Path(bag).resolve()),
+        "topics": {
+            "depth": plan.topics.depth,
+            "color": plan.topics.color,
+            "camera_info": plan.topics.camera_info,
+        },
+        "world_frame": plan.world_frame,
+        "camera_frame": plan.camera.frame_id,
+        "distortion_model": plan.camera.distortion_model,
+        "distortion_coefficients": list(plan.camera.d),
+    }
+
+
+# --- a rig: one depth (+ colour, CameraInfo) topic set per camera -> a rig recording ---------------
+
+
+@dataclass(frozen=True)
+class CameraTopics:
+    """One camera of a rig in a bag: its id and its depth topic; colour and CameraInfo topics, when not
+    named, are the ones beside the depth topic (sharing the longest leading path with it)."""
+
+    camera_id: str
+    depth: str
+    color: str | None = None
+    camera_info: str | None = None
+
+
+def parse_camera_spec(spec: str) -> CameraTopics:
+    """``ID=DEPTH_TOPIC[,COLOR_TOPIC[,CAMERA_INFO_TOPIC]]`` (empty parts: found beside the depth topic)."""
+    cid, sep, rest = spec.partition("=")
+    parts = [p.strip() for p in rest.split(",")] if sep else []
+    if not sep or not cid.strip() or not parts or not parts[0] or len(parts) > 3:
+        raise RecordingError(
+            f"camera {spec!r} must read ID=DEPTH_TOPIC[,COLOR_TOPIC[,CAMERA_INFO_TOPIC]], "
+            "e.g. front=/front/aligned_depth_to_color/image_raw"
+        )
+    parts += [""] * (3 - len(parts))
+    return CameraTopics(cid.strip(), parts[0], parts[1] or None, parts[2] or None)
+
+
+@dataclass(frozen=True)
+class RigImportSummary:
+    out: Path
+    cameras: dict[str, ImportSummary]  # per camera id, in rig order; each ``out`` is its folder
+
+
+def import_rig(
+    bag: Path,
+    out: Path,
+    cameras: list[CameraTopics],
+    *,
+    world_frame: str | None = None,
+    sync_tolerance_s: float = 0.02,
+    min_pair_ratio: float = 0.5,
+    tf_tolerance_s: float = 0.1,
+    on_frame: Callable[[int, int], None] | None = None,
+) -> RigImportSummary:
+    """Convert ``bag`` to a rig recording in ``out`` (``glareguard.recording.rig``: ``rig.yaml`` and one
+    TUM-layout recording per camera, in the given order); problems raise ``RecordingError`` before
+    anything is written (every camera is planned first) and leave nothing under ``out``.
+
+    ``on_frame(done, total)`` counts the frames of all cameras together.
+    """
+    from glareguard.recording import RigCameraRecording, write_rig
+    from glareguard.recording.rig import check_camera_ids
+
+    check_camera_ids([c.camera_id for c in cameras], "import")
+    seen: dict[str, str] = {}
+    for c in cameras:
+        if c.depth in seen:
+            raise RecordingError(
+                f"cameras {seen[c.depth]!r} and {c.camera_id!r} both name depth topic {c.depth!r}"
+            )
+        seen[c.depth] = c.camera_id
+    plans: list[tuple[CameraTopics, BagReader, BagPlan]] = []
+    for c in cameras:
+        try:
+            reader, plan = plan_import(
+                bag,
+                c.depth,
+                c.color,
+                c.camera_info,
+                world_frame,
+                sync_tolerance_s,
+                min_pair_ratio,
+                tf_tolerance_s,
+                beside_depth=True,
+            )
+        except RecordingError as exc:
+            raise RecordingError(f"camera {c.camera_id!r}: {exc}") from exc
+        plans.append((c, reader, plan))
+    worlds = {plan.world_frame for _, _, plan in plans}
+    if len(worlds) > 1:
+        raise RecordingError(
+            f"the cameras' TF trees have different roots ({', '.join(sorted(worlds))}); name one with --world-frame"
+        )
+    total = sum(len(plan.pairs) for _, _, plan in plans)
+    done = 0
+
+    def counted(frames: Iterator[RecordingFrame]) -> Iterator[RecordingFrame]:
+        nonlocal done
+        for fr in frames:
+            yield fr
+            done += 1
+            if on_frame is not None:
+                on_frame(done, total)
+
+    write_rig(
+        Path(out),
+        [
+            RigCameraRecording(
+                c.camera_id,
+                intrinsics_of(plan.camera),
+                counted(recording_frames(reader, plan)),
+                info={**_info(bag, plan), "camera_id": c.camera_id},
+            )
+            for c, reader, plan in plans
+        ],
+        info={"source": str(Path(bag).resolve()), "world_frame": plans[0][2].world_frame},
+    )
+    return RigImportSummary(
+        Path(out),
+        {
+            c.camera_id: ImportSummary(
+                Path(out) / c.camera_id,
+                len(plan.pairs),
+                plan.depth_frames,
+                plan.color_frames,
+                plan.topics,
+                plan.world_frame,
+                plan.camera.frame_id,
+            )
+            for c, _, plan in plans
+        },
     )

@@ -280,6 +280,11 @@ class Recording:
             if path.exists():
                 raise RecordingError(f"recording {path} is not a folder")
             raise RecordingError(f"recording folder {path} does not exist")
+        if (path / "rig.yaml").is_file() and not (path / "camera.yaml").is_file():
+            raise RecordingError(
+                f"{path} is a rig recording (rig.yaml, one recording per camera): open it with "
+                "glareguard.recording.read_rig, or name one camera's folder in it"
+            )
         self.intrinsics = read_camera_yaml(path / "camera.yaml")
         depth_txt = path / "depth.txt"
         if not depth_txt.is_file():

@@ -165,3 +165,9 @@ def test_simulated_rig_recording_has_each_camera_at_its_mount(tmp_path: Path) ->
     assert float(np.dot(fz, lz)) == pytest.approx(0.0, abs=1e-6)
     assert float(np.hypot(*(left[:2, 3] - front[:2, 3]))) == pytest.approx(0.15, abs=1e-6)
     assert rig.recordings["left"].has_depth_gt and rig.recordings["left"].reference_map is not None
+
+
+def test_opening_a_rig_as_one_recording_says_it_is_a_rig(tmp_path: Path) -> None:
+    path = write_two_camera_rig(tmp_path / "rig")
+    with pytest.raises(RecordingError, match="is a rig recording"):
+        read_recording(path)

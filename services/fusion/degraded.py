@@ -119,14 +119,8 @@ def path_counts(
     heading = norm >= 1e-6
     if heading:
         hx, hy = hx / norm, hy / norm
-    # Depth is the point's offset along the optical axis a: for a point on the path (horizontal offset
-    # at most the path's far corner, height in the band) a . p <= |p_xy| |a_xy| + a_z (z - z_cam), so
-    # no pixel deeper than that bound can be on the path. Most pixels end here.
     band = settings.band
-    a_z = float(t[2, 2])
-    reach = math.hypot(cfg.path_length_m, cfg.path_half_width_m) * norm + max(
-        a_z * (band.z_max_m - t[2, 3]), a_z * (band.z_min_m - t[2, 3])
-    )
+    reach = _reach_m(t, norm, settings)
     n_valid, n_only, n_gated, n_accepted = _path_kernel(
         depth_m,
         reliability,
@@ -151,6 +145,17 @@ def path_counts(
     if n_valid == 0 or not heading:
         return PathCounts(n_path, 0, 0, 0, n_valid)
     return PathCounts(n_path, n_only, n_gated, n_accepted, n_valid)
+
+
+def _reach_m(t: F64, norm: float, settings: FusionSettings) -> float:
+    """The deepest depth a pixel on the path can have: depth is the point's offset along the optical axis
+    a, and for a point on the path (horizontal offset at most the path's far corner, height in the band)
+    a . p <= |p_xy| |a_xy| + a_z (z - z_cam). Most pixels are deeper and end there."""
+    cfg, band = settings.degraded, settings.band
+    a_z = float(t[2, 2])
+    lowest = a_z * (band.z_min_m - float(t[2, 3]))
+    highest = a_z * (band.z_max_m - float(t[2, 3]))
+    return math.hypot(cfg.path_length_m, cfg.path_half_width_m) * norm + max(highest, lowest)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -243,14 +248,8 @@ def path_counts_numpy(
     if n_valid == 0 or norm < 1e-6:
         return PathCounts(n_path, 0, 0, 0, n_valid)
     hx, hy = hx / norm, hy / norm
-    # Depth is the point's offset along the optical axis a: for a point on the path (horizontal offset
-    # at most the path's far corner, height in the band) a . p <= |p_xy| |a_xy| + a_z (z - z_cam), so
-    # no pixel deeper than that bound can be on the path. Most pixels end here.
     band = settings.band
-    a_z = float(t[2, 2])
-    reach = math.hypot(cfg.path_length_m, cfg.path_half_width_m) * norm + max(
-        a_z * (band.z_max_m - t[2, 3]), a_z * (band.z_min_m - t[2, 3])
-    )
+    reach = _reach_m(t, norm, settings)
     rows, cols = np.nonzero(valid & (d <= np.float32(reach * 1.001 + 1e-3)))
     z = d[rows, cols].astype(np.float64)
     x = xf[cols] * z

@@ -67,7 +67,9 @@ def eval_cmd(
     methods: Annotated[
         str | None,
         typer.Option(
-            "--methods", help="--compare-cameras: comma-separated methods (default drm_rgf,spatial_median)."
+            "--methods",
+            help="--compare-cameras: comma-separated methods (default drm_rgf:rate,spatial_median: "
+            "DRM+RGF as deploy/fusion.yaml ships it and the median baseline).",
         ),
     ] = None,
     trials: Annotated[

@@ -26,8 +26,10 @@ from glareguard.evaluation.profiles import EvalProfile
 from glareguard.evaluation.runner import run_specs
 from glareguard.evaluation.tables import _nanmean, summarize
 from glareguard.services.fusion.engine import METHOD_TABLE
+from glareguard.services.fusion.rules import VARIANTS
 
-STUDY_METHODS: tuple[str, ...] = ("drm_rgf", "spatial_median")
+# DRM+RGF as deploy/fusion.yaml ships it (the `rate` update rule) and the strongest filter baseline.
+STUDY_METHODS: tuple[str, ...] = ("drm_rgf:rate", "spatial_median")
 STUDY_GLARE = "L2"
 TRIAL_FIELDS: tuple[str, ...] = (
     "scene",
@@ -67,9 +69,13 @@ def study_specs(
 ) -> dict[tuple[str, int], list[TrialSpec]]:
     """Specs per (method, cameras): Table V's trials 0..trials-1 at L2 with the profile's sensor."""
     for m in methods:
-        spec = METHOD_TABLE.get(m)
-        if spec is None:
-            raise ConfigError(f"unknown method {m!r}; choose among {', '.join(METHOD_TABLE)}")
+        base, _, variant = m.partition(":")
+        spec = METHOD_TABLE.get(base)
+        if spec is None or (variant and (base != "drm_rgf" or variant not in VARIANTS)):
+            raise ConfigError(
+                f"unknown method {m!r}; choose among {', '.join(METHOD_TABLE)} or drm_rgf:<variant> "
+                f"({', '.join(VARIANTS)})"
+            )
         if spec.integrator != "rgf" and any(n > 1 for n in camera_counts):
             raise ConfigError(f"method {m} fuses one camera only (its TSDF volume is per camera)")
     out: dict[tuple[str, int], list[TrialSpec]] = {}
@@ -134,7 +140,8 @@ def run_camera_study(
     n_trials = profile.trials_v if trials is None else trials
     if n_trials < 1:
         raise ConfigError(f"--trials must be >= 1, got {n_trials}")
-    uses_model = any(METHOD_TABLE[m].uses_reliability for m in methods if m in METHOD_TABLE)
+    groups = study_specs(profile, None, methods, camera_counts, n_trials)  # checks the methods
+    uses_model = any(METHOD_TABLE[m.partition(":")[0]].uses_reliability for m in methods)
     model_path = str(resolve_model(model)) if uses_model else None
     groups = study_specs(profile, model_path, methods, camera_counts, n_trials)
     order = [groups[g][i] for i in range(n_trials) for g in groups]

@@ -102,3 +102,33 @@ def test_rig_sizes_outside_the_standard_rig_and_tsdf_rigs_are_refused() -> None:
         trial_rig(5)
     with pytest.raises(InputError, match="fuses one camera only"):
         run_spec(TrialSpec("L0", "baseline_tsdf", "window", 0, cameras=3, **TINY))
+
+
+def test_study_pairs_the_same_tasks_across_rigs_and_checks_its_methods() -> None:
+    from glareguard.evaluation.multicam import parse_camera_counts, study_specs
+    from glareguard.evaluation.profiles import get_profile
+
+    prof = get_profile("quick")
+    groups = study_specs(prof, "m.onnx", ("drm_rgf:rate", "spatial_median"), (1, 3), 4)
+    assert set(groups) == {(m, n) for m in ("drm_rgf:rate", "spatial_median") for n in (1, 3)}
+    for m in ("drm_rgf:rate", "spatial_median"):
+        one, three = groups[(m, 1)], groups[(m, 3)]
+        assert [s.key + "|cams3" for s in one] == [s.key for s in three]
+        assert [s.scene for s in one] == ["corridor", "glass", "window", "corridor"]
+        assert all(s.glare == "L2" and s.width == prof.width for s in one + three)
+    assert parse_camera_counts("1,3") == (1, 3)
+    with pytest.raises(ConfigError, match="unknown method"):
+        study_specs(prof, None, ("drm_rgf:nope",), (1, 3), 1)
+    with pytest.raises(ConfigError, match="one camera only"):
+        study_specs(prof, None, ("baseline_tsdf",), (1, 3), 1)
+    with pytest.raises(ConfigError, match="distinct"):
+        parse_camera_counts("3,3")
+
+
+def test_profile_cameras_reach_every_planned_trial() -> None:
+    from glareguard.evaluation.plan import build_plan
+    from glareguard.evaluation.profiles import get_profile
+
+    specs = build_plan(get_profile("tiny", cameras=3), None).all_specs()
+    assert specs and all(s.cameras == 3 and s.key.endswith("|cams3") for s in specs)
+    assert all(s.cameras == 1 for s in build_plan(get_profile("tiny"), None).all_specs())

@@ -7,6 +7,6 @@ bus:
   connect: ["tcp/127.0.0.1:7447"]
 model: drm_net       # shipped model: drm_net (paper, 320x240 input) | drm_net_fast (224x128: several cameras on a CPU, docs/model.md)
 model_path: null     # an ONNX file of your own instead of `model`
-threads: 0           # 0: one per core this process may use (at most 4); see glareguard bench overload
+threads: 1           # ONNX Runtime threads; 0: one per core this process may use (at most 4); docs/design.md section 6
 bits: 8
 use_temporal: true

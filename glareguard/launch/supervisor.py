@@ -50,6 +50,9 @@ def default_config_dir() -> Path | None:
     return here if here.is_dir() else None
 
 
+RIG_MODEL = "drm_net_fast"  # the reliability model `up --cameras N` (N >= 2) runs
+
+
 @dataclass
 class UpOptions:
     robot_id: str = "robot"
@@ -224,6 +227,9 @@ class Supervisor:
             # one newest-wins buffer holds every camera's frames: one slot per camera, or one camera's
             # frame overwrites another's of the same instant
             sets.append(f"frame_buffer={o.cameras}")
+            # a rig on a CPU: the paper's input could serve about one camera at 30 FPS here, the 224x128
+            # one every frame of three (docs/services.md); a --set reliability:model=... still wins
+            sets.append(f"model={RIG_MODEL}")
         sets += o.overrides.get(name, [])
         return sets
 

@@ -31,12 +31,13 @@ class ReliabilityServiceSettings(BaseModel):
         return self.model_path if self.model_path is not None else shipped_model_path(self.model)
 
     threads: int = Field(
-        default=0,
+        default=1,
         ge=0,
         le=64,
         description="ONNX Runtime intra-op threads; 0: one per CPU core this process may run on, at most "
-        "4 (under CPU load more threads also win the reliability stage a fair share of the cores: "
-        "glareguard bench overload compares)",
+        "4. One by default: a second thread cut DRM-Net's wall time by a few percent at about 60 % more "
+        "CPU per frame on a 2-core host (glareguard bench reliability, frame_cases), CPU that fusion "
+        "and the other cameras need",
     )
 
     def inference_threads(self) -> int:

@@ -81,5 +81,6 @@ def test_threads_zero_follows_the_cores_this_process_may_use() -> None:
     import os
 
     cores = len(os.sched_getaffinity(0))
-    assert ReliabilityServiceSettings().inference_threads() == max(1, min(4, cores))
+    assert ReliabilityServiceSettings().inference_threads() == 1  # the default
+    assert ReliabilityServiceSettings(threads=0).inference_threads() == max(1, min(4, cores))
     assert ReliabilityServiceSettings(threads=3).inference_threads() == 3

@@ -97,9 +97,13 @@ def test_up_cameras_sets_the_rig_and_one_reliability_slot_per_camera() -> None:
     sup = Supervisor(UpOptions(cameras=3))
     assert "sim.rig_cameras=3" in sup.sets("source")
     assert "frame_buffer=3" in sup.sets("reliability")
+    assert "model=drm_net_fast" in sup.sets("reliability")  # a rig runs the cheaper input
     single = Supervisor(UpOptions())
     assert not any("rig_cameras" in s for s in single.sets("source"))
-    assert not any("frame_buffer" in s for s in single.sets("reliability"))
+    assert not any("frame_buffer" in s or s.startswith("model=") for s in single.sets("reliability"))
+    # the user's --set comes after, so it wins
+    own = Supervisor(UpOptions(cameras=2, overrides={"reliability": ["model=drm_net"]}))
+    assert own.sets("reliability")[-1] == "model=drm_net"
 
 
 def test_prerendered_sim_frames_are_quantised_once_and_publish_the_same_depth() -> None:

@@ -360,6 +360,8 @@ def _password(plan: DeploymentPlan, user: str) -> str:
     if path.exists():
         return path.read_text(encoding="utf-8").strip()
     value = secrets.token_urlsafe(24)
+    while value.startswith("-"):  # a password that reads as an option breaks command lines that pass it
+        value = secrets.token_urlsafe(24)
     _write_private(path, value + "\n")
     return value
 

@@ -164,7 +164,7 @@ def test_mtls_carries_costmaps_and_refuses_a_client_without_certificate(tmp_path
         # the robot's own user and password from the robot host, but no certificate
         no_cert = _probe(
             h, "open", "--connect", f"tls/{EDGE_ADDR}:7443", "--ca", ca, "--user", f"{RID}-router",
-            "--password", h.password(f"{RID}-router"), "--timeout-s", "2", ns=pair.robot_ns,
+            f"--password={h.password(f'{RID}-router')}", "--timeout-s", "2", ns=pair.robot_ns,
         )  # fmt: skip
         assert no_cert["opened"] is False, no_cert
 
@@ -240,7 +240,7 @@ def test_client_without_credentials_is_refused(deployment: MultiHost) -> None:
     assert wrong["opened"] is False, wrong
     # Control: the same probe with the robot router's real credentials is let in: the refusals are auth.
     ok = _probe(
-        h, "open", "--connect", tls, "--ca", ca, "--user", user, "--password", h.password(user), ns=ns
+        h, "open", "--connect", tls, "--ca", ca, "--user", user, f"--password={h.password(user)}", ns=ns
     )
     assert ok["opened"] is True, ok
 
@@ -249,14 +249,14 @@ def test_plain_tcp_to_the_tls_port_is_refused(deployment: MultiHost) -> None:
     h = deployment
     user = f"{RID}-router"
     plain = _probe(
-        h, "open", "--connect", f"tcp/{EDGE_ADDR}:7443", "--user", user, "--password", h.password(user),
+        h, "open", "--connect", f"tcp/{EDGE_ADDR}:7443", "--user", user, f"--password={h.password(user)}",
         ns=h.pair.robot_ns,
     )  # fmt: skip
     assert plain["opened"] is False, plain
     # And the robot's plain-TCP service port is bound to its loopback, unreachable from the edge.
     fusion = f"{RID}-fusion"
     local = _probe(
-        h, "open", "--connect", f"tcp/{ROBOT_ADDR}:7447", "--user", fusion, "--password", h.password(fusion)
+        h, "open", "--connect", f"tcp/{ROBOT_ADDR}:7447", "--user", fusion, f"--password={h.password(fusion)}"
     )
     assert local["opened"] is False, local
 

@@ -260,8 +260,9 @@ def _probe(verb: str, key: str, user: tuple[str, str], connect: str, count: int,
         key,
         "--user",
         user[0],
-        "--password",
-        user[1],
+        # one argument with "=": a generated password may begin with "-", which argparse would take
+        # for an option if it came as its own argument
+        f"--password={user[1]}",
         "--count",
         str(count),
         *extra,
@@ -337,18 +338,18 @@ def test_stolen_credentials_open_nothing_beyond_their_host(tmp_path: Path) -> No
             # 1. robot1-reliability's password from the edge host
             ("1 rgbd via robot1's leaked port", edge, listen(rgbd, reliability, f"tcp/{r1.robot_addr}:{LEAK_PORT}")),
             ("1 at the edge's TLS port", r1.ns,
-             [*opened, "--connect", edge_tls, "--user", reliability[0], "--password", reliability[1]]),
+             [*opened, "--connect", edge_tls, "--user", reliability[0], f"--password={reliability[1]}"]),
             ("1 robot1's address, TLS", edge,
-             [*opened, "--connect", f"tls/{r1.robot_addr}:7443", "--user", reliability[0], "--password", reliability[1]]),
+             [*opened, "--connect", f"tls/{r1.robot_addr}:7443", "--user", reliability[0], f"--password={reliability[1]}"]),
             # 1'. the edge viewer's password from a robot host
             ("1 edge viewer from robot1", r1.ns, listen(cm1, viewer, edge_tls, *ca)),
             # 2. robot1's own credentials against robot2
             ("2 robot1 reads robot2 at the edge", r1.ns, listen(cm2, robot1, edge_tls, *ca)),
             ("2 robot1 forges robot2 at the edge", r1.ns, forge(cm2, robot1, edge_tls, *ca)),
             ("2 robot2's router, TLS (from the edge host, which has a route to it)", edge,
-             [*opened, "--connect", f"tls/{r2.robot_addr}:7443", "--user", robot1[0], "--password", robot1[1]]),
+             [*opened, "--connect", f"tls/{r2.robot_addr}:7443", "--user", robot1[0], f"--password={robot1[1]}"]),
             ("2 robot2's router from the edge (loopback port)", edge,
-             [*opened, "--connect", f"tcp/{r2.robot_addr}:7447", "--user", robot1[0], "--password", robot1[1]]),
+             [*opened, "--connect", f"tcp/{r2.robot_addr}:7447", "--user", robot1[0], f"--password={robot1[1]}"]),
         )  # fmt: skip
         REPORT["no_mtls"] = {k: received(v) for k, v in {**controls, **got}.items()}
         assert all(c["received"] >= N for c in controls.values()), controls
@@ -416,8 +417,7 @@ def test_under_mtls_every_subject_is_bound_to_its_certificate_name(tmp_path: Pat
                     str(d.plan.tls_dir / "ca.pem"),
                     "--user",
                     robot2[0],
-                    "--password",
-                    robot2[1],
+                    f"--password={robot2[1]}",
                 ],
             ),
             (

@@ -238,3 +238,15 @@ def test_edge_link_never_blocks_the_robot_and_hosts_share_no_memory(tmp_path: Pa
     cc = robot["transport"]["link"]["tx"]["queue"]["congestion_control"]
     assert cc == {"block": {"wait_before_close": 1_000_000}, "drop": {"wait_before_drop": 5000}}
     assert edge_router_config(p)["transport"]["shared_memory"] == {"enabled": False}
+
+
+def test_a_generated_password_never_begins_with_a_dash(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """token_urlsafe starts with "-" once in 64; such a password passed as its own argument reads as an
+    option (a fresh-clone run failed on exactly that), so the generator draws again."""
+    import glareguard.deploy.zenoh_config as zc
+
+    draws = iter(["-looks-like-an-option", "--also", "plain-one"])
+    monkeypatch.setattr(zc.secrets, "token_urlsafe", lambda n: next(draws))
+    assert zc._password(plan(tmp_path), "r1-fusion") == "plain-one"

@@ -8,7 +8,8 @@ robot_id: robot
 bus:
   mode: client
   connect: ["tcp/127.0.0.1:7447"]
-model_path: null     # null: the shipped glareguard/models/drm_net.onnx
+model: drm_net       # the paper's 320x240 input: TensorRT FP16 serves it in about 6.5 ms (paper)
+model_path: null     # an ONNX file of your own instead of `model`
 providers: [TensorrtExecutionProvider, CUDAExecutionProvider, CPUExecutionProvider]
 threads: 2           # CPU threads only matter for nodes that fall back to the CPU provider
 bits: 8

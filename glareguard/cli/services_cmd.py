@@ -240,10 +240,15 @@ def _summary(sup: Any, ended: str, took_s: float, run_s: float) -> None:
     rel, fus = sup.heartbeats.get("reliability"), sup.heartbeats.get("fusion")
     skipped = "?" if rel is None else rel[0].counters.get("frames_skipped", "?")
     without = "?" if fus is None else fus[0].counters.get("frames_without_reliability", "?")
+    if ended.startswith(("duration reached", "stopped")):
+        # the source was still running: its count is from its last heartbeat (one every 0.5 s), so
+        # it lags the costmaps counted up to the end and is not a count of the same frames
+        published = f"the source's last heartbeat counted {frames} frames published"
+        lead = f"{ended}; {total} costmaps received ({share}, {ungated} ungated, {rate}); {published}; "
+    else:
+        lead = f"{ended}; {frames} frames published, {total} costmaps received ({share}, {ungated} ungated, {rate}); "
     console.print(
-        f"{ended}; {frames} frames published, {total} costmaps received ({share}, {ungated} ungated, "
-        f"{rate}); "
-        f"reliability skipped {skipped} frames; fusion fused {without} without their own map",
+        lead + f"reliability skipped {skipped} frames; fusion fused {without} without their own map",
         soft_wrap=True,
     )
     console.print(f"stopped after {took_s:.1f} s")

@@ -19,9 +19,7 @@ A rig is written into a hidden sibling folder and renamed into place at the end,
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +32,7 @@ import yaml
 from glareguard.camera import Intrinsics
 from glareguard.errors import InputError, RecordingError
 from glareguard.recording.nav2_map import ReferenceMap
-from glareguard.recording.tum import Recording, RecordingFrame, write_recording
+from glareguard.recording.tum import Recording, RecordingFrame, write_folder_atomically, write_recording
 
 RIG_FILE = "rig.yaml"
 # the wire's camera id pattern (glareguard.schemas.messages.CAMERA_ID_PATTERN; recording is below schemas)
@@ -103,36 +101,16 @@ def write_rig(
     out = Path(path)
     ids = [c.camera_id for c in cameras]
     check_camera_ids(ids, f"rig {out}")
-    if out.exists() and not out.is_dir():
-        raise RecordingError(f"output folder {out} exists and is not a folder")
-    if out.exists() and not overwrite and any(out.iterdir()):
-        raise RecordingError(f"output folder {out} already exists and is not empty (use overwrite)")
-    parent = out.parent if str(out.parent) else Path(".")
-    tmp = parent / f".{out.name}.rig-partial-{os.getpid()}"
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        if tmp.exists():
-            shutil.rmtree(tmp)
-        tmp.mkdir()
-    except OSError as exc:
-        raise RecordingError(f"cannot write output folder {out}: {exc.strerror or exc}") from exc
-    try:
+
+    def fill(tmp: Path) -> None:
         for cam in cameras:
             write_recording(tmp / cam.camera_id, cam.intrinsics, cam.frames, cam.reference_map, info=cam.info)
         doc: dict[str, Any] = {"cameras": ids}
         if info is not None:
             doc["info"] = info
         (tmp / RIG_FILE).write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise RecordingError(f"cannot write rig recording {out}: {exc.strerror or exc}") from exc
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+
+    return write_folder_atomically(out, overwrite, "rig recording", fill)
 
 
 # ----------------------------------------------------------------------------------------- reader

@@ -126,7 +126,21 @@ def write_recording(
     or cannot be written, and
     ``InputError`` for malformed frames; either way nothing is left under ``path``.
     """
-    out = Path(path)
+    return write_folder_atomically(
+        Path(path),
+        overwrite,
+        "recording",
+        lambda tmp: _write_into(tmp, intrinsics, frames, reference_map, info, progress),
+    )
+
+
+def write_folder_atomically(out: Path, overwrite: bool, what: str, fill: Callable[[Path], None]) -> Path:
+    """Run ``fill`` on a hidden sibling folder of ``out`` and rename it into place when it returns.
+
+    ``RecordingError`` if ``out`` is a file (never replaced, even with ``overwrite``), exists and is not
+    empty (unless ``overwrite``) or cannot be written; whatever ``fill`` raises propagates. Either way
+    nothing is left under ``out`` and the hidden folder is removed.
+    """
     if out.exists() and not out.is_dir():  # never replaced, even with overwrite: it is not a recording
         raise RecordingError(f"output folder {out} exists and is not a folder")
     if out.exists() and not overwrite and any(out.iterdir()):
@@ -141,13 +155,13 @@ def write_recording(
     except OSError as exc:
         raise RecordingError(f"cannot write output folder {out}: {exc.strerror or exc}") from exc
     try:
-        _write_into(tmp, intrinsics, frames, reference_map, info, progress)
+        fill(tmp)
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)
     except OSError as exc:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise RecordingError(f"cannot write recording {out}: {exc.strerror or exc}") from exc
+        raise RecordingError(f"cannot write {what} {out}: {exc.strerror or exc}") from exc
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

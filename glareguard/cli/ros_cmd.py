@@ -8,6 +8,8 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -74,8 +76,6 @@ def import_cmd(
     """Convert a rosbag2 / MCAP bag (depth 16UC1 or 32FC1, colour, CameraInfo, TF) to a TUM recording,
     or with --camera (one per camera) to a rig recording."""
     _need("rosbags", "mcap")
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
     from glareguard.interop.bags import import_bag
 
     if camera:
@@ -93,14 +93,7 @@ def import_cmd(
         )
         return
 
-    with Progress(
-        TextColumn("[bold]import"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=console
-    ) as progress:
-        task = progress.add_task("frames", total=None)
-
-        def on_frame(done: int, total: int) -> None:
-            progress.update(task, completed=done, total=total)
-
+    with _import_progress() as on_frame:
         summary = import_bag(
             bag,
             out,
@@ -126,6 +119,22 @@ def import_cmd(
     console.print(table)
 
 
+@contextmanager
+def _import_progress() -> Iterator[Callable[[int, int], None]]:
+    """A frames progress bar for an import; yields the importer's ``on_frame(done, total)``."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(
+        TextColumn("[bold]import"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=console
+    ) as progress:
+        task = progress.add_task("frames", total=None)
+
+        def on_frame(done: int, total: int) -> None:
+            progress.update(task, completed=done, total=total)
+
+        yield on_frame
+
+
 def _import_rig(
     bag: Path,
     out: Path,
@@ -138,8 +147,6 @@ def _import_rig(
     min_pair_ratio: float,
     tf_tolerance: float,
 ) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
     from glareguard.errors import InputError
     from glareguard.interop.bags import import_rig, parse_camera_spec
 
@@ -148,14 +155,7 @@ def _import_rig(
             "--camera names each camera's topics; leave out --depth-topic, --color-topic and --camera-info-topic"
         )
     cameras = [parse_camera_spec(s) for s in specs]
-    with Progress(
-        TextColumn("[bold]import"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=console
-    ) as progress:
-        task = progress.add_task("frames", total=None)
-
-        def on_frame(done: int, total: int) -> None:
-            progress.update(task, completed=done, total=total)
-
+    with _import_progress() as on_frame:
         summary = import_rig(
             bag,
             out,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 from glareguard.camera import D435_848x480, Intrinsics
 from glareguard.errors import InputError
@@ -98,7 +98,17 @@ def record_sequence(
             camera_pitch_deg=camera_pitch_deg,
         )
     )
-    info = {
+    info = _sim_info(scene, glare, seed, n_frames, camera_height_m, camera_pitch_deg)
+    return write_recording(
+        out, intrinsics, frames, reference_map=ref, overwrite=overwrite, info=info, progress=progress
+    )
+
+
+def _sim_info(
+    scene: str, glare: str, seed: int, n_frames: int, camera_height_m: float, camera_pitch_deg: float
+) -> dict[str, Any]:
+    """``info.yaml`` of a simulated recording: how to make it again."""
+    return {
         "source": "glareguard.sim",
         "scene": scene,
         "glare": glare,
@@ -107,9 +117,6 @@ def record_sequence(
         "camera_height_m": camera_height_m,
         "camera_pitch_deg": camera_pitch_deg,
     }
-    return write_recording(
-        out, intrinsics, frames, reference_map=ref, overwrite=overwrite, info=info, progress=progress
-    )
 
 
 class RigMount(Protocol):
@@ -175,15 +182,7 @@ def record_rig_sequence(
             if progress is not None:
                 progress(ci * n_frames + i)
 
-    info = {
-        "source": "glareguard.sim",
-        "scene": scene,
-        "glare": glare,
-        "seed": seed,
-        "frames": n_frames,
-        "camera_height_m": camera_height_m,
-        "camera_pitch_deg": camera_pitch_deg,
-    }
+    info = _sim_info(scene, glare, seed, n_frames, camera_height_m, camera_pitch_deg)
     recs = [
         RigCameraRecording(
             camera_id=cam.id,

@@ -19,11 +19,12 @@ from rich.progress import Progress
 
 from glareguard import metrics
 from glareguard.errors import RecordingError
-from glareguard.evaluation.evaluate import _clean, resolve_model
+from glareguard.evaluation.evaluate import resolve_model
 from glareguard.evaluation.paper import METHOD_LABELS
 from glareguard.evaluation.perception import EvidenceStats
 from glareguard.evaluation.plan import TABLE_V_METHODS
 from glareguard.evaluation.report import definitions
+from glareguard.evaluation.runner import json_safe
 from glareguard.recording import Recording, read_recording
 from glareguard.services.fusion.engine import CostmapEngine
 from glareguard.services.fusion.settings import FusionSettings, GridSettings
@@ -117,7 +118,7 @@ def run_dataset_evaluation(
     with Progress() as progress:
         for p, rec in recs:
             rows += evaluate_recording(p, est, progress, rec)
-    results: dict[str, Any] = _clean(
+    results: dict[str, Any] = json_safe(
         {"mode": "dataset", "model": {"model_id": est.model_id, "tau_r": est.tau_r}, "rows": rows}
     )
     lines = [

@@ -8,7 +8,6 @@ honesty checks are part of it and of the report, and a failed check makes the co
 from __future__ import annotations
 
 import json
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,7 @@ from glareguard.evaluation.plan import build_plan
 from glareguard.evaluation.plots import fig3, fig4
 from glareguard.evaluation.profiles import EvalProfile
 from glareguard.evaluation.report import render
-from glareguard.evaluation.runner import run_specs
+from glareguard.evaluation.runner import json_safe, run_logged
 from glareguard.evaluation.runtime import measure_runtime
 from glareguard.evaluation.tables import build_tables, goal_checks, honesty_checks
 from glareguard.extras import require
@@ -67,16 +66,6 @@ def resolve_model(model: Path | None) -> Path:
     return path
 
 
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, float) and (math.isnan(obj) or math.isinf(obj)):
-        return None
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    return obj
-
-
 def run_evaluation(
     profile: EvalProfile,
     out_dir: Path,
@@ -109,19 +98,7 @@ def run_evaluation(
     )
     specs = plan.all_specs()
     log = out_dir / "records.jsonl"
-    done: dict[str, dict[str, Any]] = {}
-    if log.exists():
-        for line in log.read_text(encoding="utf-8").splitlines():
-            if line.strip():
-                rec = json.loads(line)
-                done[rec["key"]] = rec
-    with log.open("a", encoding="utf-8") as fh:
-
-        def save(rec: dict[str, Any]) -> None:
-            fh.write(json.dumps(_clean(rec)) + "\n")
-            fh.flush()
-
-        records = run_specs(specs, profile.workers, done, save, f"eval {profile.name}", deadline_unix_s)
+    records = run_logged(specs, profile.workers, log, f"eval {profile.name}", deadline_unix_s)
     tables = build_tables(plan, records, est.tau_r)
     runtime = measure_runtime(str(model_path), profile.runtime_frames)
     results: dict[str, Any] = {
@@ -151,7 +128,7 @@ def run_evaluation(
     if b is not None and d is not None and "map_state" in b and "map_state" in d:
         fig4(b, d, out_dir / "fig4_trajectories.png")
         figures["fig4"] = "fig4_trajectories.png"
-    results = _clean(results)
+    results = json_safe(results)
     (out_dir / "results.json").write_text(json.dumps(results, indent=1), encoding="utf-8")
     (out_dir / "report.md").write_text(render(results, command, figures), encoding="utf-8")
     return results

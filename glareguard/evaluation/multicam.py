@@ -23,7 +23,7 @@ from glareguard.errors import ConfigError
 from glareguard.evaluation.jobs import TrialSpec, trial_rig
 from glareguard.evaluation.plan import trial_scene
 from glareguard.evaluation.profiles import EvalProfile
-from glareguard.evaluation.runner import run_specs
+from glareguard.evaluation.runner import json_safe, run_logged
 from glareguard.evaluation.tables import _nanmean, summarize
 from glareguard.services.fusion.engine import METHOD_TABLE
 from glareguard.services.fusion.rules import VARIANTS
@@ -134,7 +134,7 @@ def run_camera_study(
     deadline_unix_s: float | None = None,
 ) -> dict[str, Any]:
     """Run the comparison and write ``out_dir/multicam.json``; returns its content (see the module)."""
-    from glareguard.evaluation.evaluate import _clean, resolve_model
+    from glareguard.evaluation.evaluate import resolve_model
 
     t0 = time.perf_counter()
     n_trials = profile.trials_v if trials is None else trials
@@ -150,20 +150,10 @@ def run_camera_study(
     except OSError as exc:
         raise ConfigError(f"cannot create output folder {out_dir}: {exc}") from exc
     log = out_dir / "multicam_records.jsonl"
-    done: dict[str, dict[str, Any]] = {}
-    if log.exists():
-        for line in log.read_text(encoding="utf-8").splitlines():
-            if line.strip():
-                rec = json.loads(line)
-                done[rec["key"]] = rec
-    with log.open("a", encoding="utf-8") as fh:
-
-        def save(rec: dict[str, Any]) -> None:
-            small = {k: v for k, v in rec.items() if k not in ("r_scores", "r_labels")}
-            fh.write(json.dumps(_clean(small)) + "\n")
-            fh.flush()
-
-        records = run_specs(order, profile.workers, done, save, "eval cameras", deadline_unix_s)
+    # the reliability pixel samples stay out of the log: the study reports no reliability metrics
+    records = run_logged(
+        order, profile.workers, log, "eval cameras", deadline_unix_s, drop_keys=("r_scores", "r_labels")
+    )
     results: dict[str, Any] = {
         "command": command,
         "glare": STUDY_GLARE,
@@ -189,6 +179,6 @@ def run_camera_study(
         ],
         "wall_s": time.perf_counter() - t0,
     }
-    results = _clean(results)
+    results = json_safe(results)
     (out_dir / "multicam.json").write_text(json.dumps(results, indent=1), encoding="utf-8")
     return results

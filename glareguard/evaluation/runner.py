@@ -7,11 +7,14 @@ not re-run.
 
 from __future__ import annotations
 
+import json
+import math
 import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
 from typing import Any
 
 from rich.progress import (
@@ -38,6 +41,43 @@ def _run(spec: TrialSpec) -> dict[str, Any]:
         return run_spec(spec)
     except Exception as exc:
         return {"key": spec.key, "error": f"{type(exc).__name__}: {exc}"}
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with NaN / inf floats as None and tuple / dict keys made JSON's (lists, str keys)."""
+    if isinstance(obj, float) and (math.isnan(obj) or math.isinf(obj)):
+        return None
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    return obj
+
+
+def run_logged(
+    specs: Iterable[TrialSpec],
+    workers: int,
+    log: Path,
+    description: str,
+    deadline_unix_s: float | None = None,
+    drop_keys: tuple[str, ...] = (),
+) -> dict[str, dict[str, Any]]:
+    """``run_specs`` resumable from ``log`` (JSON lines, one record per trial): records already there
+    are not run again, and every new record is appended (without ``drop_keys``) as soon as it ends."""
+    done: dict[str, dict[str, Any]] = {}
+    if log.exists():
+        for line in log.read_text(encoding="utf-8").splitlines():
+            if line.strip():
+                rec = json.loads(line)
+                done[rec["key"]] = rec
+    with log.open("a", encoding="utf-8") as fh:
+
+        def save(rec: dict[str, Any]) -> None:
+            kept = {k: v for k, v in rec.items() if k not in drop_keys}
+            fh.write(json.dumps(json_safe(kept)) + "\n")
+            fh.flush()
+
+        return run_specs(specs, workers, done, save, description, deadline_unix_s)
 
 
 def run_specs(

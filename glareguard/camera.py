@@ -51,6 +51,10 @@ class Intrinsics(BaseModel):
         )
 
 
+# A camera of a multi-camera rig (docs/design.md section 5): the wire's camera_id and a rig recording's
+# folder names follow it.
+CAMERA_ID_PATTERN = r"^[a-z][a-z0-9_\-]{0,31}$"
+
 # D435 depth stream at 848x480 (87 deg x 58 deg field of view), as the paper's Table II runs it.
 D435_848x480 = Intrinsics(width=848, height=480, fx=426.0, fy=426.0, cx=424.0, cy=240.0, depth_scale=1000.0)
 

@@ -18,14 +18,13 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from glareguard.camera import Intrinsics, check_pose
+from glareguard.camera import CAMERA_ID_PATTERN, Intrinsics, check_pose
 from glareguard.errors import InputError
 from glareguard.schemas.arrays import WireArray
 
 SCHEMA_VERSION = 1
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
-# A camera of a multi-camera rig (docs/design.md section 5): frames and maps carry it, seq counts per camera.
-CAMERA_ID_PATTERN = r"^[a-z][a-z0-9_\-]{0,31}$"
+# frames and maps carry a camera id (glareguard.camera.CAMERA_ID_PATTERN); seq counts per camera
 DEFAULT_CAMERA_ID = "front"
 # Every service that heartbeats on the wire (glareguard.launch.registry declares how each one runs).
 SERVICE_NAMES = ("source", "reliability", "fusion", "monitor", "compactor", "ros")

@@ -29,14 +29,13 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
-from glareguard.camera import Intrinsics
+from glareguard.camera import CAMERA_ID_PATTERN, Intrinsics
 from glareguard.errors import InputError, RecordingError
 from glareguard.recording.nav2_map import ReferenceMap
 from glareguard.recording.tum import Recording, RecordingFrame, write_folder_atomically, write_recording
 
 RIG_FILE = "rig.yaml"
-# the wire's camera id pattern (glareguard.schemas.messages.CAMERA_ID_PATTERN; recording is below schemas)
-CAMERA_ID_RE = re.compile(r"^[a-z][a-z0-9_\-]{0,31}$")
+CAMERA_ID_RE = re.compile(CAMERA_ID_PATTERN)
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from glareguard.bus.settings import BusSettings
+from glareguard.camera import CAMERA_ID_PATTERN
 from glareguard.schemas.codec import DEFAULT_MAX_BYTES
-from glareguard.schemas.messages import CAMERA_ID_PATTERN, ROBOT_ID_PATTERN
+from glareguard.schemas.messages import ROBOT_ID_PATTERN
 
 
 class _Section(BaseModel):

@@ -128,8 +128,13 @@ class RulebookNode:
 
 
 def base_pose(tau_s: float) -> tuple[float, float, float]:
-    """odom -> base_link: x, y (m) and yaw (rad) at ``tau_s`` seconds into the drive."""
-    return 0.15 * tau_s, 0.2 * math.sin(0.5 * tau_s), 0.25 * math.sin(0.4 * tau_s)
+    """odom -> base_link: x, y (m) and yaw (rad) at ``tau_s`` seconds into the drive.
+
+    The robot goes back and forth (x in [0, 1.2] m, 0.15 m/s at most) rather than straight on: the
+    services may take many seconds to start (numba compiles on a cold cache), and a robot that kept
+    going would have passed the wall at WALL_X_M by the time the first costmap comes.
+    """
+    return 0.6 * (1.0 - math.cos(0.25 * tau_s)), 0.2 * math.sin(0.5 * tau_s), 0.25 * math.sin(0.4 * tau_s)
 
 
 def camera_in_odom(tau_s: float) -> npt.NDArray[np.float64]:
@@ -356,6 +361,19 @@ def test_live_robot_over_rmw_zenoh_to_costmap_in_odom(model_path: Path, depth_en
 
             wait_for(source_counted, 30.0, "the source's heartbeat with its live counters", poll_s=0.1)
             last_beat = newest[-1]
+
+            # the relay pairs each frame with its reliability map on its own thread, so the sensor
+            # outputs may trail the costmaps: wait for them rather than read whatever has come
+            def sensor_outputs() -> bool:
+                assert not errors, errors
+                return all(outputs.values())
+
+            wait_for(
+                sensor_outputs,
+                30.0,
+                "the filtered depth, the obstacle cloud and the diagnostics on the ROS side",
+                poll_s=0.1,
+            )
     finally:
         robot.stop.set()
         robot.thread.join(timeout=10.0)

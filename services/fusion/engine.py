@@ -36,7 +36,9 @@ from glareguard.services.fusion.filters import DepthFilter, PassThrough, Spatial
 from glareguard.services.fusion.grid import RollingGrid
 from glareguard.services.fusion.inflation import Inflater, inflate_numpy
 from glareguard.services.fusion.integrators import Integrator, RgfIntegrator, TsdfIntegrator
+from glareguard.services.fusion.panes import PaneParams, complete_panes, complete_panes_numpy, pane_params
 from glareguard.services.fusion.projection import check_camera_pose, check_depth, check_depth_and_reliability
+from glareguard.services.fusion.rgf import FrameCounts
 from glareguard.services.fusion.rules import PAPER, UpdateRule, get_rule
 from glareguard.services.fusion.settings import Backend, FusionSettings, Method, RgfMode
 
@@ -56,6 +58,7 @@ class _Camera:
     integrator: Integrator
     ones: UnitReliability
     last_accepted_depth_m: F32
+    panes: PaneParams | None  # pane completion before the integrator (drm_rgf with panes.enabled)
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,14 @@ class CostmapSnapshot:
     degraded: bool
     method: str
     frame_index: int
+
+
+def measured_counts(depth_m: F32, reliability: F32, settings: FusionSettings) -> FrameCounts:
+    """The integrator's pixel counts (valid, valid with R < tau_R, all with R < tau_R) of a frame."""
+    d = depth_m.astype(np.float64)
+    valid = (d > 0.0) & (d >= settings.sensor.range_min_m) & (d <= settings.sensor.range_max_m)
+    low = reliability.astype(np.float64) < settings.rgf.tau_r
+    return FrameCounts(int(valid.sum()), int((valid & low).sum()), int(low.sum()))
 
 
 def _check_robot_xy(robot_xy_m: object) -> tuple[float, float] | None:
@@ -181,9 +192,15 @@ class CostmapEngine:
         self.primary_camera = camera_id
         self._cameras: dict[str, _Camera] = {
             camera_id: _Camera(
-                intrinsics, self.filter, self.integrator, self._ones, self.last_accepted_depth_m
+                intrinsics,
+                self.filter,
+                self.integrator,
+                self._ones,
+                self.last_accepted_depth_m,
+                self._pane_params(intrinsics),
             )
         }
+        self.last_pane_pixels = 0  # pixels the last frame's pane completion filled
         self._primary_xy: tuple[float, float] | None = None
 
     @property
@@ -210,7 +227,13 @@ class CostmapEngine:
             RgfIntegrator(self.settings, intrinsics, self.grid, mode, self._rule, self.backend),
             UnitReliability(intrinsics.shape),
             np.zeros(intrinsics.shape, np.float32),
+            self._pane_params(intrinsics),
         )
+
+    def _pane_params(self, intrinsics: Intrinsics) -> PaneParams | None:
+        if not (self.spec.uses_reliability and self.settings.panes.enabled):
+            return None
+        return pane_params(self.settings, intrinsics)
 
     def accepted_depth_m(self, camera_id: str | None = None) -> F32:
         """The depth ``camera_id``'s last frame had accepted (default: the first camera's,
@@ -291,7 +314,15 @@ class CostmapEngine:
         # From here on nothing can fail on the input: mutate state.
         self.grid.recenter(*centre)
         depth = cam.filter.apply(depth)
-        counts = cam.integrator.integrate(depth, rel, pose, cam.last_accepted_depth_m)
+        fused_depth, fused_rel = depth, rel
+        self.last_pane_pixels = 0
+        if cam.panes is not None and not ungated:
+            complete = complete_panes_numpy if self.backend == "numpy" else complete_panes
+            fused_depth, fused_rel, self.last_pane_pixels = complete(depth, rel, pose, cam.panes)
+        counts = cam.integrator.integrate(fused_depth, fused_rel, pose, cam.last_accepted_depth_m)
+        if self.last_pane_pixels:
+            # the degraded mode judges the frame as measured: completed panes stay unreliable there
+            counts = measured_counts(depth, rel, self.settings)
         costs = self._inflate()
         n_pixels = depth.size
         if ungated:

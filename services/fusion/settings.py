@@ -81,6 +81,23 @@ class RgfSettings(_Section):
     tau_r: float = Field(0.3, ge=0.0, le=1.0)
 
 
+class PaneSettings(_Section):
+    """Pane completion (``services/fusion/panes.py``, drm_rgf only): unreliable runs between two reliable
+    obstacle edges that look like a surface there become that surface. Off by default (not the paper's).
+
+    ``max_run_fraction`` is of the image width; the shares are of the run's pixels; ``plane_tolerance``
+    is relative to the plane's depth.
+    """
+
+    enabled: bool = False
+    min_run_px: int = Field(3, ge=1)
+    max_run_fraction: float = Field(0.6, gt=0.0, le=1.0)
+    max_span_m: float = Field(2.0, gt=0.0)
+    plane_tolerance: float = Field(0.05, ge=0.0, lt=1.0)
+    min_support: float = Field(0.3, ge=0.0, le=1.0)
+    max_in_front: float = Field(0.1, ge=0.0, le=1.0)
+
+
 class HysteresisSettings(_Section):
     """Binarisation thresholds: occupied when p >= t_on, leaves occupied only when p < t_off."""
 
@@ -165,6 +182,7 @@ class FusionSettings(_Section):
     band: BandSettings = BandSettings()
     ranges: RangeSettings = RangeSettings()
     rgf: RgfSettings = RgfSettings()
+    panes: PaneSettings = PaneSettings()
     hysteresis: HysteresisSettings = HysteresisSettings()
     inflation: InflationSettings = InflationSettings()
     degraded: DegradedSettings = DegradedSettings()

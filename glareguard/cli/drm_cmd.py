@@ -553,6 +553,44 @@ def eval_real_cmd(
         _write_json(out / "eval_real.json", res)
 
 
+@model_app.command("cues")
+def cues_cmd(
+    dataset: Annotated[
+        Path,
+        typer.Argument(
+            help="real frames laid out like cleargrasp-d435: depth.txt, rgb.txt, depth/, depth_ref/"
+        ),
+    ],
+    model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
+    out: Annotated[Path | None, typer.Option(help="JSON file for the per-frame and pooled AUPRC")] = None,
+) -> None:
+    """Would a local cue help R? AUPRC of each cue (hole density, depth std, colour saturation...) for
+    the wrong-while-valid pixels (> 2 cm off), next to 1 - R and the 5x5 heuristic, per frame and pooled."""
+    if out is not None:
+        check_out_file(out)
+    from glareguard.services.reliability.estimator import ReliabilityEstimator
+    from glareguard.training.evaluate import evaluate_cues
+
+    res = evaluate_cues(ReliabilityEstimator(model), dataset)
+    rows = [*res["frames"], {"frame": "all", **res["overall"]}]
+    names = list(res["overall"]["auprc"])
+    table = Table(title=f"AUPRC for wrong-while-valid pixels, {dataset} (model {res['model_id']})")
+    table.add_column("cue", no_wrap=True)
+    for row in rows:
+        table.add_column(row["frame"], justify="right")
+    table.add_row(
+        "base rate", *(f"{r['base_rate']:.4f}" if r["base_rate"] is not None else "-" for r in rows)
+    )
+    for name in names:
+        vals = [r["auprc"].get(name) for r in rows]
+        table.add_row(name, *("-" if v is None else f"{v:.3f}" for v in vals))
+    console.print(table)
+    for key, text in res["definitions"].items():
+        console.print(f"{key}: {text}", highlight=False)
+    if out is not None:
+        _write_json(out, res)
+
+
 def reliability_cmd(
     dataset: Annotated[Path, typer.Argument(help="TUM-layout recording (depth.txt, depth/, rgb.txt, rgb/)")],
     out: Annotated[Path, typer.Option(help="folder for the 16-bit reliability PNGs")],

@@ -13,7 +13,7 @@ native depth resolution (preprocess, network, bilinear upsampling), as the servi
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -95,29 +95,11 @@ def evaluate_real(
     without a previous frame. Scores per frame and pooled (``real_metrics.summarize``); with
     ``figures`` a picture per frame and the reliability diagram are written there.
     """
-    frames_list = _real_frames(dataset)
+    _real_frames(dataset)  # a bad layout is refused before the model loads
     estimator.setup()
-    scale, _ = depth_scale_of(dataset)
     parts: list[FramePixels] = []
     per_frame: list[dict[str, Any]] = []
-    for dname, rname in frames_list:
-        stem = Path(dname).name
-        d = load_depth(dataset / dname, scale)
-        ref_path = dataset / "depth_ref" / stem
-        if not ref_path.exists():
-            raise RecordingError(f"{dataset}: no reference depth depth_ref/{stem} for {dname}")
-        ref = load_depth(ref_path, scale)
-        if ref.shape != d.shape:
-            raise RecordingError(f"{ref_path} has shape {ref.shape}, but {dname} has {d.shape}")
-        ref = np.where(np.isfinite(ref), ref, 0.0).astype(np.float32)
-        mask_path = dataset / "mask" / stem
-        mask = None
-        if mask_path.exists():
-            mask = load_rgb(mask_path)[..., 0] > 127
-            if mask.shape != d.shape:
-                raise RecordingError(f"{mask_path} has shape {mask.shape}, but {dname} has {d.shape}")
-        rgb = load_rgb(dataset / rname)
-        depth_in = np.where(np.isfinite(d), d, 0.0).astype(np.float32)
+    for stem, rgb, depth_in, ref, mask in _load_real(dataset):
         r = estimator.predict(rgb, depth_in, None)
         part = frame_pixels(depth_in, ref, r, mask)
         parts.append(part)
@@ -146,6 +128,109 @@ def evaluate_real(
         "overall": overall,
         "definitions": definitions(),
     }
+
+
+def evaluate_cues(
+    estimator: ReliabilityEstimator,
+    dataset: Path,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """AUPRC of every local cue of ``training.cues.CUES`` for the wrong-while-valid pixels of real frames
+    (``glareguard model cues``), next to the model's 1 - R, the 5x5 heuristic and, where the dataset
+    has one, the transparent-object mask (an oracle), per frame and pooled; same layout as
+    ``evaluate_real``."""
+    from glareguard import metrics
+    from glareguard.training.cues import CUES, cue_scores
+    from glareguard.training.real_metrics import HEURISTIC, heuristic_reliability
+
+    _real_frames(dataset)
+    estimator.setup()
+    pooled: dict[str, list[npt.NDArray[np.float64]]] = {}
+    labels: list[npt.NDArray[np.bool_]] = []
+    per_frame: list[dict[str, Any]] = []
+
+    def auprc_or_none(score: npt.NDArray[np.float64], lab: npt.NDArray[np.bool_]) -> float | None:
+        return metrics.auprc(score, lab) if lab.any() else None
+
+    for stem, rgb, depth_in, ref, mask in _load_real(dataset):
+        wrong, valid = metrics.wrong_while_valid(depth_in, ref)
+        scores = cue_scores(depth_in, rgb)
+        scores["model"] = 1.0 - estimator.predict(rgb, depth_in, None).astype(np.float64)
+        scores["heuristic"] = 1.0 - heuristic_reliability(depth_in).astype(np.float64)
+        if mask is not None:
+            scores["transparent_mask"] = mask.astype(np.float64)
+        lab = wrong[valid]
+        labels.append(lab)
+        row: dict[str, Any] = {
+            "frame": stem,
+            "pixels_valid": int(valid.sum()),
+            "base_rate": float(lab.mean()) if lab.size else None,
+            "auprc": {},
+        }
+        for name, sc in scores.items():
+            flat = sc[valid]
+            pooled.setdefault(name, []).append(flat)
+            row["auprc"][name] = auprc_or_none(flat, lab)
+        per_frame.append(row)
+        if progress is not None:
+            progress(stem)
+    all_lab = np.concatenate(labels)
+    overall = {
+        "pixels_valid": int(all_lab.size),
+        "base_rate": float(all_lab.mean()) if all_lab.size else None,
+        "auprc": {
+            name: auprc_or_none(np.concatenate(parts), all_lab)
+            for name, parts in pooled.items()
+            if len(parts) == len(labels)  # the mask only where every frame has one
+        },
+    }
+    return {
+        "dataset": dataset.name,
+        "model_id": estimator.model_id,
+        "frames": per_frame,
+        "overall": overall,
+        "definitions": {
+            **{name: text for name, (_, text) in CUES.items()},
+            "model": "1 - R of the model (no previous frame)",
+            "heuristic": "1 - " + HEURISTIC,
+            "transparent_mask": "the dataset's transparent-object mask as a 0/1 score (an oracle)",
+            "label": "wrong while valid: raw and reference depth in [0.17, 10] m, |D - D_ref| > 2 cm",
+        },
+    }
+
+
+RealFrame = tuple[
+    str,
+    npt.NDArray[np.uint8],
+    npt.NDArray[np.float32],
+    npt.NDArray[np.float32],
+    "npt.NDArray[np.bool_] | None",
+]
+
+
+def _load_real(dataset: Path) -> Iterator[RealFrame]:
+    """(name, rgb, depth m with holes 0, reference m with holes 0, transparent mask or None) per frame."""
+    frames_list = _real_frames(dataset)
+    scale, _ = depth_scale_of(dataset)
+    for dname, rname in frames_list:
+        stem = Path(dname).name
+        d = load_depth(dataset / dname, scale)
+        ref_path = dataset / "depth_ref" / stem
+        if not ref_path.exists():
+            raise RecordingError(f"{dataset}: no reference depth depth_ref/{stem} for {dname}")
+        ref = load_depth(ref_path, scale)
+        if ref.shape != d.shape:
+            raise RecordingError(f"{ref_path} has shape {ref.shape}, but {dname} has {d.shape}")
+        ref = np.where(np.isfinite(ref), ref, 0.0).astype(np.float32)
+        mask_path = dataset / "mask" / stem
+        mask = None
+        if mask_path.exists():
+            mask = load_rgb(mask_path)[..., 0] > 127
+            if mask.shape != d.shape:
+                raise RecordingError(f"{mask_path} has shape {mask.shape}, but {dname} has {d.shape}")
+        rgb = load_rgb(dataset / rname)
+        depth_in = np.where(np.isfinite(d), d, 0.0).astype(np.float32)
+        yield stem, rgb, depth_in, ref, mask
 
 
 def _real_frames(dataset: Path) -> list[tuple[str, str]]:

@@ -34,6 +34,8 @@ TABLE_VI_ROWS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("Gate-only", "drm_rgf", ("rgf.mode=gate_only",)),
     ("Weighted+Gate (paper, Eq. 3-4)", "drm_rgf", ()),
     ("Variant: reliability as rate", "drm_rgf:rate", ()),
+    # services/fusion/panes.py: unreliable runs between two reliable obstacle edges fused as the pane
+    ("Variant: rate + pane completion", "drm_rgf:rate", ("panes.enabled=true",)),
 )
 # Upper bounds: the same rules fed the soft target of Eq. 1 computed from the clean depth.
 TABLE_VI_ORACLE_ROWS: tuple[tuple[str, str], ...] = (

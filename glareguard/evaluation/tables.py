@@ -14,6 +14,7 @@ import numpy as np
 
 from glareguard import metrics
 from glareguard.evaluation.jobs import TrialSpec
+from glareguard.evaluation.paper import TABLE_V as PAPER_V
 from glareguard.evaluation.plan import TABLE_V_METHODS, EvalPlan
 from glareguard.navsim import metrics as nav
 from glareguard.navsim.trial import TrialResult
@@ -206,16 +207,35 @@ def trigger_check(recs: Sequence[Record]) -> dict[str, Any]:
     }
 
 
+# Issue 15: a baseline whose L2 FOR is far below the paper's means the simulator is too easy on it.
+BASELINE_FOR_TOLERANCE = 0.5
+
+
 def honesty_checks(table_v: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
-    """The report's sanity checks on the simulator: L0 every FOR <= 0.02; L2 baseline TSDF FOR in [0.25, 0.55]."""
+    """The report's sanity checks on the simulator: L0 every FOR <= 0.02; L2 baseline TSDF FOR in
+    [0.25, 0.55]; L2 every baseline's FOR within +-50 % of the paper's Table V."""
     checks: list[dict[str, Any]] = []
     for m, row in table_v.get("L0", {}).items():
         v = row["FOR"]
         checks.append({"check": f"L0 {m} FOR <= 0.02", "value": v, "passed": bool(v <= 0.02)})
-    if "L2" in table_v and "baseline_tsdf" in table_v["L2"]:
-        v = table_v["L2"]["baseline_tsdf"]["FOR"]
+    l2 = table_v.get("L2", {})
+    if "baseline_tsdf" in l2:
+        v = l2["baseline_tsdf"]["FOR"]
         checks.append(
             {"check": "L2 baseline_tsdf FOR in [0.25, 0.55]", "value": v, "passed": bool(0.25 <= v <= 0.55)}
+        )
+    tol = BASELINE_FOR_TOLERANCE
+    for m, paper_row in PAPER_V["L2"].items():
+        if m == "drm_rgf" or m not in l2:
+            continue
+        v, ref = l2[m]["FOR"], paper_row[0]
+        lo, hi = ref * (1 - tol), ref * (1 + tol)
+        checks.append(
+            {
+                "check": f"L2 {m} FOR within +-50 % of the paper's {ref:.3f} ([{lo:.3f}, {hi:.3f}])",
+                "value": v,
+                "passed": bool(lo <= v <= hi),
+            }
         )
     return checks
 

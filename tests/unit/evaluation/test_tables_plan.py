@@ -48,12 +48,23 @@ def test_summarize_hand_computed():
 
 
 def test_checks():
-    tv = {"L0": {"m": {"FOR": 0.01}, "n": {"FOR": 0.03}}, "L2": {"baseline_tsdf": {"FOR": 0.3}}}
+    tv = {
+        "L0": {"m": {"FOR": 0.01}, "n": {"FOR": 0.03}},
+        "L2": {
+            "baseline_tsdf": {"FOR": 0.3},
+            "validity_gating": {"FOR": 0.125},  # paper 0.350: band [0.175, 0.525]
+            "temporal_rejection": {"FOR": 0.137},  # paper 0.245: band [0.1225, 0.3675]
+            "drm_rgf": {"FOR": 0.9},  # the method is not a baseline: no band
+        },
+    }
     res = {c["check"]: c["passed"] for c in honesty_checks(tv)}
     assert res == {
         "L0 m FOR <= 0.02": True,
         "L0 n FOR <= 0.02": False,
         "L2 baseline_tsdf FOR in [0.25, 0.55]": True,
+        "L2 baseline_tsdf FOR within +-50 % of the paper's 0.432 ([0.216, 0.648])": True,
+        "L2 validity_gating FOR within +-50 % of the paper's 0.350 ([0.175, 0.525])": False,
+        "L2 temporal_rejection FOR within +-50 % of the paper's 0.245 ([0.122, 0.367])": True,
     }
     row = {
         "FOR": 0.02,

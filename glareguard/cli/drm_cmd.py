@@ -19,6 +19,12 @@ model_app = typer.Typer(help="The shipped DRM-Net model file: info and evaluatio
 console = Console()
 
 
+RealDataset = Annotated[
+    Path,
+    typer.Argument(help="real frames laid out like cleargrasp-d435: depth.txt, rgb.txt, depth/, depth_ref/"),
+]
+
+
 def _write_json(path: Path | None, data: Any) -> None:
     if path is not None:
         write_out_text(path, json.dumps(data, indent=2, default=str) + "\n")
@@ -497,12 +503,7 @@ def card_cmd(
 
 @model_app.command("eval-real")
 def eval_real_cmd(
-    dataset: Annotated[
-        Path,
-        typer.Argument(
-            help="real frames laid out like cleargrasp-d435: depth.txt, rgb.txt, depth/, depth_ref/"
-        ),
-    ],
+    dataset: RealDataset,
     model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
     out: Annotated[
         Path | None, typer.Option(help="folder for eval_real.json and the pictures (one per frame)")
@@ -555,12 +556,7 @@ def eval_real_cmd(
 
 @model_app.command("cues")
 def cues_cmd(
-    dataset: Annotated[
-        Path,
-        typer.Argument(
-            help="real frames laid out like cleargrasp-d435: depth.txt, rgb.txt, depth/, depth_ref/"
-        ),
-    ],
+    dataset: RealDataset,
     model: Annotated[Path | None, typer.Option(help="ONNX file (default: the shipped model)")] = None,
     out: Annotated[Path | None, typer.Option(help="JSON file for the per-frame and pooled AUPRC")] = None,
 ) -> None:

@@ -13,7 +13,7 @@ import pytest
 from glareguard.errors import InputError
 from glareguard.training.cues import CUES, cue_scores
 from tests.unit.cli.conftest import CliResult, assert_refused
-from tests.unit.cli.test_eval_real import REAL, _dataset, model  # noqa: F401 (fixture)
+from tests.unit.cli.test_eval_real import REAL, _dataset, first_real_frame, model  # noqa: F401 (fixture)
 
 Cli = Callable[..., CliResult]
 COMMITTED = Path(__file__).resolve().parents[3] / "docs" / "model" / "real" / "cues.json"
@@ -72,14 +72,7 @@ def test_cues_refuses_bad_datasets(cli: Cli, tmp_path: Path, model: Path) -> Non
 
 @pytest.mark.skipif(not REAL.exists(), reason="../shared/data/real is not here")
 def test_committed_cue_study_is_what_the_command_writes_on_the_real_frames(cli: Cli, tmp_path: Path) -> None:
-    ds = tmp_path / "one"
-    for sub in ("rgb", "depth", "depth_ref", "mask"):
-        (ds / sub).mkdir(parents=True)
-        (ds / sub / "000000.png").symlink_to(REAL / sub / "000000.png")
-    (ds / "camera.yaml").symlink_to(REAL / "camera.yaml")
-    for k in ("rgb", "depth"):
-        (ds / f"{k}.txt").write_text(f"0.0 {k}/000000.png\n")
-    code, _, err = cli("model", "cues", ds, "--out", tmp_path / "cues.json")
+    code, _, err = cli("model", "cues", first_real_frame(tmp_path / "one"), "--out", tmp_path / "cues.json")
     assert code == 0, err
     (got,) = json.loads((tmp_path / "cues.json").read_text())["frames"]
     res = json.loads(COMMITTED.read_text())

@@ -46,6 +46,17 @@ def _dataset(path: Path, frames: int = 2) -> Path:
     return path
 
 
+def first_real_frame(ds: Path) -> Path:
+    """A one-frame dataset (symlinks) holding the shared real frame 000000."""
+    for sub in ("rgb", "depth", "depth_ref", "mask"):
+        (ds / sub).mkdir(parents=True)
+        (ds / sub / "000000.png").symlink_to(REAL / sub / "000000.png")
+    (ds / "camera.yaml").symlink_to(REAL / "camera.yaml")
+    for k in ("rgb", "depth"):
+        (ds / f"{k}.txt").write_text(f"0.0 {k}/000000.png\n")
+    return ds
+
+
 @pytest.fixture
 def model(tmp_path: Path) -> Path:
     meta = {"model_id": "tiny", "in_channels": 5, "input_height": 16, "input_width": 32, "tau_r": 0.4}
@@ -105,14 +116,7 @@ def test_eval_real_refuses_an_out_that_is_a_file(cli: Cli, tmp_path: Path, model
 @pytest.mark.skipif(not REAL.exists(), reason="../shared/data/real is not here")
 def test_eval_real_on_a_real_frame_matches_the_committed_figures(cli: Cli, tmp_path: Path) -> None:
     """Frame 000000 alone, through the shipped model: the numbers docs/model/real/ quotes."""
-    ds = tmp_path / "one"
-    for sub in ("rgb", "depth", "depth_ref", "mask"):
-        (ds / sub).mkdir(parents=True)
-        (ds / sub / "000000.png").symlink_to(REAL / sub / "000000.png")
-    (ds / "camera.yaml").symlink_to(REAL / "camera.yaml")
-    for k in ("rgb", "depth"):
-        (ds / f"{k}.txt").write_text(f"0.0 {k}/000000.png\n")
-    code, _, err = cli("model", "eval-real", ds, "--out", tmp_path / "res")
+    code, _, err = cli("model", "eval-real", first_real_frame(tmp_path / "one"), "--out", tmp_path / "res")
     assert code == 0, err
     (got,) = json.loads((tmp_path / "res" / "eval_real.json").read_text())["frames"]
     committed = json.loads(COMMITTED.read_text())["frames"][0]

@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.camera import D435_848x480, Intrinsics
+from glareguard.errors import InputError
 from glareguard.services.fusion.engine import CostmapEngine
 from glareguard.services.fusion.settings import FusionSettings
 
@@ -293,3 +294,72 @@ def run_fusion_bench(
         "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS"),
     }
     return out
+
+
+def run_stride_bench(
+    n_frames: int = 60,
+    strides: Sequence[int] = (1, 2, 3, 4),
+    seed: int = 0,
+    scene: str = "corridor",
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """``rgf.pixel_stride``: per-frame update time and the final map against stride 1 (same frames).
+
+    DRM+RGF with the shipped ``rate`` rule and the oracle R (Eq. 1 from the clean depth), so that only
+    the stride differs. The strides run interleaved, frame by frame, like ``run_fusion_bench``.
+    """
+    from glareguard.settings import load_settings
+
+    if not strides or strides[0] != 1:
+        raise InputError("strides must start with 1 (the reference map)")
+    intr = D435_848x480
+    frames = make_frames(n_frames, seed=seed, scene=scene, progress=progress)
+    engines: dict[int, CostmapEngine] = {}
+    for s in strides:
+        cfg = load_settings(FusionSettings, None, [f"rgf.pixel_stride={s}", "rgf.rule=rate"])
+        CostmapEngine(cfg, intr).update(frames[0].depth_m, frames[0].T_world_camera, frames[0].reliability)
+        engines[s] = CostmapEngine(cfg, intr)
+    times: dict[int, list[float]] = {s: [] for s in strides}
+    for i, f in enumerate(frames):
+        for s, eng in engines.items():
+            t0 = time.perf_counter()
+            eng.update(f.depth_m, f.T_world_camera, f.reliability)
+            times[s].append(time.perf_counter() - t0)
+        if progress:
+            progress("rgf per stride (interleaved)", i + 1, n_frames)
+    ref = engines[1]
+    ref_state, ref_p = ref.grid.layers["state"], ref.grid.layers["p"]
+    rows: dict[str, Any] = {}
+    for s, eng in engines.items():
+        state, p = eng.grid.layers["state"], eng.grid.layers["p"]
+        seen = (ref_state != -1) | (state != -1)
+        occ_ref, occ = ref_state == 1, state == 1
+        rows[str(s)] = {
+            **summarize(times[s]),
+            "speedup_vs_stride_1": float(np.median(times[1]) / np.median(times[s])),
+            "cells_state_differs": int(np.count_nonzero(state != ref_state)),
+            "cells_seen": int(np.count_nonzero(seen)),
+            "occupied": int(np.count_nonzero(occ)),
+            "occupied_lost": int(np.count_nonzero(occ_ref & ~occ)),
+            "occupied_added": int(np.count_nonzero(occ & ~occ_ref)),
+            "free": int(np.count_nonzero(state == 0)),
+            "mean_abs_p_diff_seen": float(np.abs(p[seen].astype(np.float64) - ref_p[seen]).mean())
+            if seen.any()
+            else 0.0,
+        }
+    return {
+        "frames": n_frames,
+        "input": f"simulator {scene} L2, seed {seed}, 848x480, oracle R, rule rate",
+        "definitions": {
+            "cells_state_differs": "window cells whose hysteresis state (unknown / free / occupied) differs "
+            "from stride 1's after the last frame",
+            "occupied_lost / occupied_added": "occupied at stride 1 but not at this stride / the reverse",
+            "mean_abs_p_diff_seen": "mean |p - p(stride 1)| over cells either map observed",
+        },
+        "strides": rows,
+        "environment": {
+            "python": platform.python_version(),
+            "cpu_count": os.cpu_count(),
+            "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS"),
+        },
+    }

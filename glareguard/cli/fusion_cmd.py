@@ -76,3 +76,73 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         )
         write_out_text(out, json.dumps(result, indent=2) + "\n")
         console.print(f"wrote {out}")
+
+    @bench_app.command("fusion-stride")
+    def bench_fusion_stride(
+        out: Path = typer.Option(..., "--out", help="Write the JSON results here."),
+        frames: int = typer.Option(60, "--frames", min=2, help="Frames (848x480) per stride."),
+        strides: str = typer.Option(
+            "1,2,3,4", "--strides", help="Comma-separated rgf.pixel_stride values, 1 first."
+        ),
+        scene: str = typer.Option("corridor", "--scene", help="Simulator scene (corridor, glass, window)."),
+        seed: int = typer.Option(0, "--seed", min=0, help="Scene, trajectory and glare seed."),
+    ) -> None:
+        """rgf.pixel_stride: fusion update time per frame and the final map against stride 1."""
+        from glareguard.errors import InputError
+        from glareguard.sim import SCENES
+
+        check_out_file(out)
+        try:
+            values = [int(v) for v in strides.split(",") if v.strip()]
+        except ValueError as exc:
+            raise InputError(f"--strides must be comma-separated integers, got {strides!r}") from exc
+        if not values or values[0] != 1 or any(not 1 <= v <= 8 for v in values):
+            raise InputError(f"--strides must start with 1 and stay in 1..8, got {strides!r}")
+        if scene not in SCENES:
+            raise InputError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
+        os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+        from rich.console import Console
+        from rich.progress import Progress
+        from rich.table import Table
+
+        from glareguard.bench.fusion import run_stride_bench
+
+        console = Console()
+        with Progress(console=console) as bar:
+            tasks: dict[str, int] = {}
+
+            def progress(stage: str, done: int, total: int) -> None:
+                if stage not in tasks:
+                    tasks[stage] = int(bar.add_task(stage, total=total))
+                bar.update(tasks[stage], completed=done)  # type: ignore[arg-type]
+
+            result = run_stride_bench(frames, values, seed=seed, scene=scene, progress=progress)
+        table = Table(title=f"rgf.pixel_stride, {result['input']}, {frames} frames")
+        cols = (
+            "stride",
+            "median ms",
+            "p99 ms",
+            "speed-up",
+            "state differs",
+            "occupied",
+            "lost",
+            "added",
+            "mean |dp|",
+        )
+        for col in cols:
+            table.add_column(col, justify="right")
+        for s, r in result["strides"].items():
+            table.add_row(
+                s,
+                f"{r['median_ms']:.2f}",
+                f"{r['p99_ms']:.2f}",
+                f"{r['speedup_vs_stride_1']:.2f}x",
+                f"{r['cells_state_differs']:,} / {r['cells_seen']:,}",
+                f"{r['occupied']:,}",
+                f"{r['occupied_lost']:,}",
+                f"{r['occupied_added']:,}",
+                f"{r['mean_abs_p_diff_seen']:.4f}",
+            )
+        console.print(table)
+        write_out_text(out, json.dumps(result, indent=2) + "\n")
+        console.print(f"wrote {out}")

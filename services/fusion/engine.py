@@ -116,7 +116,7 @@ def measured_counts(depth_m: F32, reliability: F32, settings: FusionSettings) ->
     d = depth_m.astype(np.float64)
     valid = (d > 0.0) & (d >= settings.sensor.range_min_m) & (d <= settings.sensor.range_max_m)
     low = reliability.astype(np.float64) < settings.rgf.tau_r
-    return FrameCounts(int(valid.sum()), int((valid & low).sum()), int(low.sum()))
+    return FrameCounts(int(valid.sum()), int((valid & low).sum()), int(low.sum()), int(depth_m.size))
 
 
 def _check_robot_xy(robot_xy_m: object) -> tuple[float, float] | None:
@@ -324,13 +324,14 @@ class CostmapEngine:
             # the degraded mode judges the frame as measured: completed panes stay unreliable there
             counts = measured_counts(depth, rel, self.settings)
         costs = self._inflate()
-        n_pixels = depth.size
         if ungated:
             ratio = 1.0
         elif self.settings.degraded.trigger == "path":
             ratio = path_gated_ratio(depth, rel, pose, k, self.settings, check=False)
         else:
-            ratio = self._degraded.ratio(counts.n_low_valid, counts.n_valid, counts.n_low_all, n_pixels)
+            ratio = self._degraded.ratio(
+                counts.n_low_valid, counts.n_valid, counts.n_low_all, counts.n_pixels
+            )
         status = self._degraded.update(ratio)
         self.frame_index += 1
         return CostmapSnapshot(

@@ -60,13 +60,32 @@ class RgfIntegrator:
         self._evidence: F64 = np.zeros(grid.shape, np.float64)
         self._observed: npt.NDArray[np.bool_] = np.zeros(grid.shape, np.bool_)
 
-    def _params(self) -> FrameParams:
+    def _params(self, stride: int) -> FrameParams:
         k = self.intrinsics
         origin = (self.grid.origin_ix, self.grid.origin_iy)
-        return frame_params(self.settings, k.fx, k.fy, k.cx, k.cy, origin, self.mode)
+        # pixel u' of the strided image is pixel s u' of the frame: (s u' - cx) / fx = (u' - cx/s) / (fx/s)
+        s = float(stride)
+        return frame_params(self.settings, k.fx / s, k.fy / s, k.cx / s, k.cy / s, origin, self.mode)
 
     def integrate(self, depth_m: F32, reliability: F32, pose: F64, accepted_m: F32) -> FrameCounts:
-        prm = self._params()
+        stride = self.settings.rgf.pixel_stride
+        if stride == 1:
+            return self._integrate(depth_m, reliability, pose, accepted_m, 1)
+        # Every stride-th pixel of every stride-th row (contiguous copies: the kernel's rows vectorise);
+        # the other pixels were not fused, so they are not in the accepted depth either.
+        sub = np.s_[::stride, ::stride]
+        acc = np.zeros(depth_m[sub].shape, np.float32)
+        counts = self._integrate(
+            np.ascontiguousarray(depth_m[sub]), np.ascontiguousarray(reliability[sub]), pose, acc, stride
+        )
+        accepted_m[...] = 0.0
+        accepted_m[sub] = acc
+        return counts
+
+    def _integrate(
+        self, depth_m: F32, reliability: F32, pose: F64, accepted_m: F32, stride: int
+    ) -> FrameCounts:
+        prm = self._params(stride)
         if self.backend == "numpy":
             return rgf_numpy(depth_m, reliability, pose, prm, self._p, self._state, accepted_m, self.rule)
         n_valid, n_low_valid, n_low_all = rgf_frame_kernel(
@@ -104,7 +123,7 @@ class RgfIntegrator:
         )
         if self.rule.kernel_code == KERNEL_EXTERNAL:
             self._external_update(prm)
-        return FrameCounts(int(n_valid), int(n_low_valid), int(n_low_all))
+        return FrameCounts(int(n_valid), int(n_low_valid), int(n_low_all), int(depth_m.size))
 
     def _external_update(self, prm: FrameParams) -> None:
         """Step 4 by a rule the kernel does not run: its ``update`` on the cells the kernel flagged."""
@@ -170,7 +189,7 @@ class TsdfIntegrator:
         )
         gated = range_gated(depth_m, s)
         accepted_m[...] = gated
-        return FrameCounts(int(np.count_nonzero(gated)), 0, 0)
+        return FrameCounts(int(np.count_nonzero(gated)), 0, 0, int(depth_m.size))
 
     def reset(self) -> None:
         pass  # its layers are the grid's: RollingGrid.reset clears them

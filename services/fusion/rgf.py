@@ -133,11 +133,13 @@ def paper_evidence(
 
 @dataclass(frozen=True)
 class FrameCounts:
-    """Pixel counts of one frame: valid (in range), valid with R < tau_R, all pixels with R < tau_R."""
+    """Pixel counts of one frame: valid (in range), valid with R < tau_R, all pixels with R < tau_R, and
+    the pixels they were counted over (fewer than the frame's with ``rgf.pixel_stride`` > 1)."""
 
     n_valid: int
     n_low_valid: int
     n_low_all: int
+    n_pixels: int
 
 
 def rgf_numpy(
@@ -164,7 +166,7 @@ def rgf_numpy(
     r = reliability.ravel().astype(np.float64)
     valid = (d64 > 0.0) & (d64 >= params.range_min_m) & (d64 <= params.range_max_m)
     low = r < params.tau_r
-    counts = FrameCounts(int(valid.sum()), int((valid & low).sum()), int(low.sum()))
+    counts = FrameCounts(int(valid.sum()), int((valid & low).sum()), int(low.sum()), int(d.size))
     acc = valid & (r >= params.gate)
     accepted_out.ravel()[:] = np.where(acc, d, np.float32(0.0))
 

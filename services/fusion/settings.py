@@ -73,12 +73,17 @@ class RgfSettings(_Section):
 
     ``rule`` is the per-cell update rule (``services/fusion/rules.py``): ``paper`` (Eq. 3) or the named
     variant ``rate`` (needs ``mode`` weighted_gate; the engine checks).
+
+    ``pixel_stride`` s > 1 fuses every s-th pixel of every s-th row (the RGF integrator only, so the
+    RGF baselines too; TSDF projects voxels and is unaffected): about s^2 less kernel work. Keep the
+    pixel pitch at the clear range below a cell (docs/fusion.md).
     """
 
     mode: RgfMode = "weighted_gate"
     rule: RgfRule = "paper"
     lambda_: float = Field(0.85, ge=0.0, lt=1.0, validation_alias=AliasChoices("lambda_", "lambda"))
     tau_r: float = Field(0.3, ge=0.0, le=1.0)
+    pixel_stride: int = Field(1, ge=1, le=8)
 
 
 class PaneSettings(_Section):

@@ -17,6 +17,7 @@ Cli = Callable[..., CliResult]
 FILE_OUT_COMMANDS = [
     ["bench", "sim", "--frames", "1"],
     ["bench", "fusion", "--frames", "2", "--octomap-frames", "1"],
+    ["bench", "fusion-stride", "--frames", "2"],
     ["bench", "reliability", "--runs", "1"],
     ["reference-stress", "--artifacts", "1"],
     ["export", "{tmp}/missing.pt"],
@@ -122,3 +123,12 @@ def test_registering_twice_adds_no_commands() -> None:
     before = count()
     _register_all()
     assert count() == before
+
+
+@pytest.mark.parametrize(
+    ("strides", "needle"), [("1,x", "comma-separated integers"), ("2,1", "start with 1"), ("1,9", "1..8")]
+)
+def test_fusion_stride_refuses_bad_strides(cli: Cli, tmp_path: Path, strides: str, needle: str) -> None:
+    res = cli("bench", "fusion-stride", "--frames", "2", "--strides", strides, "--out", tmp_path / "s.json")
+    assert_refused(res, needle)
+    assert not (tmp_path / "s.json").exists()

@@ -91,3 +91,23 @@ def test_bench_cli_writes_json(tmp_path: Path) -> None:
         assert "median_ms" in res[peer] or "skipped" in res[peer]
     assert data["identical_maps_numba_numpy"] is True
     assert "rgf vs open3d" in proc.stdout
+
+
+def test_stride_bench_compares_every_stride_with_stride_1() -> None:
+    from glareguard.bench.fusion import run_stride_bench
+
+    res = run_stride_bench(n_frames=3, strides=(1, 2))
+    one, two = res["strides"]["1"], res["strides"]["2"]
+    assert one["cells_state_differs"] == one["occupied_lost"] == one["occupied_added"] == 0
+    assert one["mean_abs_p_diff_seen"] == 0.0 and one["speedup_vs_stride_1"] == 1.0
+    assert one["cells_seen"] > 0 and two["frames"] == 3
+    assert two["occupied"] == one["occupied"] - two["occupied_lost"] + two["occupied_added"]
+
+
+@pytest.mark.parametrize("strides", [(), (2, 1)])
+def test_stride_bench_needs_stride_1_first(strides: tuple[int, ...]) -> None:
+    from glareguard.bench.fusion import run_stride_bench
+    from glareguard.errors import InputError
+
+    with pytest.raises(InputError, match="start with 1"):
+        run_stride_bench(n_frames=2, strides=strides)

@@ -24,7 +24,6 @@ children and the peer imports); every kernel here is single-threaded.
 from __future__ import annotations
 
 import os
-import platform
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from glareguard.bench.host import host_facts
 from glareguard.camera import D435_848x480, Intrinsics
 from glareguard.errors import InputError
 from glareguard.services.fusion.engine import CostmapEngine
@@ -287,8 +287,7 @@ def run_fusion_bench(
     }
     out["environment"] = {
         "input": f"simulator corridor L2, seed {seed}, 848x480",
-        "python": platform.python_version(),
-        "cpu_count": os.cpu_count(),
+        **host_facts(),
         "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
         "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
         "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS"),
@@ -357,9 +356,5 @@ def run_stride_bench(
             "mean_abs_p_diff_seen": "mean |p - p(stride 1)| over cells either map observed",
         },
         "strides": rows,
-        "environment": {
-            "python": platform.python_version(),
-            "cpu_count": os.cpu_count(),
-            "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS"),
-        },
+        "environment": {**host_facts(), "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS")},
     }

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -31,6 +30,7 @@ import numpy.typing as npt
 from rich.console import Console
 from rich.table import Table
 
+from glareguard.bench.host import host_facts
 from glareguard.bench.pipeline import _pct, free_port
 
 OPTIONS: dict[str, dict[str, list[str]]] = {
@@ -270,11 +270,7 @@ def run_overload_bench(
             p.kill()
             p.wait()
     report = {
-        "host": {
-            "cpu_count": os.cpu_count(),
-            "platform": platform.platform(),
-            "processor": platform.processor(),
-        },
+        "host": host_facts(),
         "load": {"busy_loops": busy, "rate_hz": rate_hz, "scene": scene, "glare": glare},
         "options": results,
         "definitions": __doc__,

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import signal
 import time
 from pathlib import Path
@@ -34,6 +33,8 @@ from typing import Any
 import numpy as np
 from rich.console import Console
 from rich.table import Table
+
+from glareguard.bench.host import host_facts
 
 DEFINITIONS = {
     "end_to_end_ms": "source capture stamp -> costmap received by a subscriber in another process over Zenoh",
@@ -296,16 +297,6 @@ def run_pipeline_bench(
     _print(report, console)
     console.print(f"wrote {out}")
     return report
-
-
-def host_facts() -> dict[str, Any]:
-    """The host a bench report was measured on."""
-    return {
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "processor": platform.processor(),
-    }
 
 
 def free_port() -> int:

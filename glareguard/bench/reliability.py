@@ -12,7 +12,6 @@ default spinning; the JSON records the 1-minute load average, since other proces
 from __future__ import annotations
 
 import os
-import platform
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from glareguard.bench.host import host_facts
 from glareguard.services.reliability.model_file import (
     DEFAULT_MODEL_PATH,
     INPUT_NAME,
@@ -171,12 +171,7 @@ def run_benchmark(model: Path | None = None, runs: int = 200, warmup: int = 20) 
         "model": str(path),
         "input_shape": [1, c, h, w],
         "onnxruntime": ort.__version__,
-        "machine": {
-            "processor": platform.processor() or platform.machine(),
-            "python": platform.python_version(),
-            "load_average_1m": os.getloadavg()[0],
-            "cpus": os.cpu_count(),
-        },
+        "machine": {**host_facts(), "load_average_1m": os.getloadavg()[0], "cpus": os.cpu_count()},
         "goal_median_ms_2_threads": 6.0,
         "cases": cases,
         "frame_cases": frame_benchmark(max(20, runs // 2), 10),

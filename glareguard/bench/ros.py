@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import json
-import platform
 import socket
 import statistics
 import tempfile
@@ -28,6 +27,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from glareguard.bench.host import host_facts
 from glareguard.ros import messages as m
 
 CELLS = 240
@@ -185,10 +185,7 @@ def run_ros_bench(out: Path, reps: int, n_maps: int, rate_hz: float, console: Co
             f"{CELLS}x{CELLS} OccupancyGrid; codec: median of {reps} calls; loopback latency: arrival "
             "time.time_ns() minus attachment source timestamp, two zenoh sessions over TCP 127.0.0.1"
         ),
-        "machine": {
-            "python": platform.python_version(),
-            "processor": platform.processor() or platform.machine(),
-        },
+        "machine": host_facts(),
         "codec": codec_rows,
         "codec_ratio": codec_ratios,
         "loopback": loop,

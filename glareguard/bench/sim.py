@@ -11,13 +11,13 @@ one free core delivers.
 from __future__ import annotations
 
 import os
-import platform
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from glareguard.bench.host import host_facts
 from glareguard.camera import D435_848x480
 from glareguard.sim.scenes import SCENES, make_scene
 from glareguard.sim.simulator import Simulator
@@ -82,10 +82,6 @@ def run_sim_bench(
         + f", glare {glare}",
         "threads": 1,
         "load_average_1min": _load(),
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor(),
-            "python": platform.python_version(),
-        },
+        "machine": host_facts(),
         "results": rows,
     }

@@ -98,8 +98,6 @@ def rgf_frame_kernel(
     bwz = np.empty(w, np.float64)
     brng2 = np.empty(w, np.float64)
     bok = np.empty(w, np.bool_)
-    bcol = np.empty(w, np.int64)
-    brow = np.empty(w, np.int64)
     for v in range(h):
         yf = (v - cy) / fy
         # Pass 1 (branch-free, vectorisable): gate and world coordinates of the row.
@@ -121,8 +119,6 @@ def rgf_frame_kernel(
             bwx[u] = t00 * x + t01 * y + t02 * z + t03
             bwy[u] = t10 * x + t11 * y + t12 * z + t13
             brng2[u] = x * x + y * y + z * z
-            bcol[u] = math.floor(bwx[u] * inv_res)
-            brow[u] = math.floor(bwy[u] * inv_res)
             bok[u] = ok
         # Pass 2: binning and ray targets of the accepted pixels.
         for u in range(w):
@@ -134,8 +130,9 @@ def rgf_frame_kernel(
             wx = bwx[u]
             wy = bwy[u]
             rng2 = brng2[u]
-            col = bcol[u] - origin_ix
-            row = brow[u] - origin_iy
+            # cell indices here, for accepted pixels only: float -> int keeps pass 1 vectorisable
+            col = math.floor(wx * inv_res) - origin_ix
+            row = math.floor(wy * inv_res) - origin_iy
             inside = row >= 0 and row < rows and col >= 0 and col < cols
             if rng2 <= clear_r2:
                 if inside:

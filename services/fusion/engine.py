@@ -38,7 +38,7 @@ from glareguard.services.fusion.inflation import Inflater, inflate_numpy
 from glareguard.services.fusion.integrators import Integrator, RgfIntegrator, TsdfIntegrator
 from glareguard.services.fusion.panes import PaneParams, complete_panes, complete_panes_numpy, pane_params
 from glareguard.services.fusion.projection import check_camera_pose, check_depth, check_depth_and_reliability
-from glareguard.services.fusion.rgf import FrameCounts
+from glareguard.services.fusion.rgf import frame_counts, valid_and_low
 from glareguard.services.fusion.rules import PAPER, UpdateRule, get_rule
 from glareguard.services.fusion.settings import Backend, FusionSettings, Method, RgfMode
 
@@ -109,14 +109,6 @@ class CostmapSnapshot:
     degraded: bool
     method: str
     frame_index: int
-
-
-def measured_counts(depth_m: F32, reliability: F32, settings: FusionSettings) -> FrameCounts:
-    """The integrator's pixel counts (valid, valid with R < tau_R, all with R < tau_R) of a frame."""
-    d = depth_m.astype(np.float64)
-    valid = (d > 0.0) & (d >= settings.sensor.range_min_m) & (d <= settings.sensor.range_max_m)
-    low = reliability.astype(np.float64) < settings.rgf.tau_r
-    return FrameCounts(int(valid.sum()), int((valid & low).sum()), int(low.sum()), int(depth_m.size))
 
 
 def _check_robot_xy(robot_xy_m: object) -> tuple[float, float] | None:
@@ -322,7 +314,10 @@ class CostmapEngine:
         counts = cam.integrator.integrate(fused_depth, fused_rel, pose, cam.last_accepted_depth_m)
         if self.last_pane_pixels:
             # the degraded mode judges the frame as measured: completed panes stay unreliable there
-            counts = measured_counts(depth, rel, self.settings)
+            sr = self.settings
+            counts = frame_counts(
+                *valid_and_low(depth, rel, sr.sensor.range_min_m, sr.sensor.range_max_m, sr.rgf.tau_r)
+            )
         costs = self._inflate()
         if ungated:
             ratio = 1.0

@@ -142,6 +142,25 @@ class FrameCounts:
     n_pixels: int
 
 
+def valid_and_low(
+    depth_m: npt.NDArray[np.floating],
+    reliability: npt.NDArray[np.floating],
+    range_min_m: float,
+    range_max_m: float,
+    tau_r: float,
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """(valid: depth in the sensor range, low: R < tau_R) per pixel, compared in float64 as the kernel
+    does (numpy would compare float32 against a weak Python float)."""
+    d = np.asarray(depth_m, np.float64)
+    valid = (d > 0.0) & (d >= range_min_m) & (d <= range_max_m)
+    return valid, np.asarray(reliability, np.float64) < tau_r
+
+
+def frame_counts(valid: npt.NDArray[np.bool_], low: npt.NDArray[np.bool_]) -> FrameCounts:
+    """The ``FrameCounts`` of the masks of ``valid_and_low``."""
+    return FrameCounts(int(valid.sum()), int((valid & low).sum()), int(low.sum()), int(valid.size))
+
+
 def rgf_numpy(
     depth_m: F32,
     reliability: F32,
@@ -161,12 +180,10 @@ def rgf_numpy(
     w = depth_m.shape[1]
     rows, cols = p.shape
     d = depth_m.ravel()
-    # Compare in float64 like the kernel does (numpy would compare float32 against a weak Python float).
     d64 = d.astype(np.float64)
     r = reliability.ravel().astype(np.float64)
-    valid = (d64 > 0.0) & (d64 >= params.range_min_m) & (d64 <= params.range_max_m)
-    low = r < params.tau_r
-    counts = FrameCounts(int(valid.sum()), int((valid & low).sum()), int(low.sum()), int(d.size))
+    valid, low = valid_and_low(d64, r, params.range_min_m, params.range_max_m, params.tau_r)
+    counts = frame_counts(valid, low)
     acc = valid & (r >= params.gate)
     accepted_out.ravel()[:] = np.where(acc, d, np.float32(0.0))
 

@@ -28,15 +28,15 @@ Rgb = npt.NDArray[np.uint8]
 SATURATED = 250  # a colour channel at or above this is clipped (specular highlight, sunlit glare)
 
 
-def _holes(depth: Depth) -> F64:
-    return (~(depth > 0)).astype(np.float64)
+def _holes(depth: Depth) -> npt.NDArray[np.bool_]:
+    return ~(depth > 0)
 
 
 def hole_density(size: int) -> Callable[[Depth, Rgb], F64]:
     """Share of holes in the size x size window."""
 
     def cue(depth: Depth, rgb: Rgb) -> F64:
-        out: F64 = ndimage.uniform_filter(_holes(depth), size)
+        out: F64 = ndimage.uniform_filter(_holes(depth).astype(np.float64), size)
         return out
 
     return cue
@@ -67,7 +67,7 @@ def depth_off_local_mean(size: int) -> Callable[[Depth, Rgb], F64]:
 
 def hole_nearness(depth: Depth, rgb: Rgb) -> F64:
     """1 / (1 + distance in pixels to the nearest hole); 0 in a frame without holes."""
-    holes = _holes(depth) > 0
+    holes = _holes(depth)
     if not holes.any():
         return np.zeros(depth.shape, np.float64)
     dist = ndimage.distance_transform_edt(~holes)
@@ -103,14 +103,12 @@ def depth_edge_nearness(depth: Depth, rgb: Rgb) -> F64:
     """1 / (1 + distance to the nearest depth edge: a valid neighbour more than 5 cm away)."""
     d = np.where(depth > 0, depth, np.nan).astype(np.float64)
     edge = np.zeros(depth.shape, bool)
-    for axis in (0, 1):
-        jump = np.abs(np.diff(d, axis=axis)) > 0.05
-        if axis == 0:
-            edge[:-1] |= jump
-            edge[1:] |= jump
-        else:
-            edge[:, :-1] |= jump
-            edge[:, 1:] |= jump
+    down = np.abs(np.diff(d, axis=0)) > 0.05  # NaN (a hole) compares False: holes are not edges
+    right = np.abs(np.diff(d, axis=1)) > 0.05
+    edge[:-1] |= down
+    edge[1:] |= down
+    edge[:, :-1] |= right
+    edge[:, 1:] |= right
     if not edge.any():
         return np.zeros(depth.shape, np.float64)
     out: F64 = 1.0 / (1.0 + np.asarray(ndimage.distance_transform_edt(~edge), np.float64))

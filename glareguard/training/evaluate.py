@@ -95,11 +95,11 @@ def evaluate_real(
     without a previous frame. Scores per frame and pooled (``real_metrics.summarize``); with
     ``figures`` a picture per frame and the reliability diagram are written there.
     """
-    _real_frames(dataset)  # a bad layout is refused before the model loads
+    frames = _real_frames(dataset)  # a bad layout is refused before the model loads
     estimator.setup()
     parts: list[FramePixels] = []
     per_frame: list[dict[str, Any]] = []
-    for stem, rgb, depth_in, ref, mask in _load_real(dataset):
+    for stem, rgb, depth_in, ref, mask in _load_real(dataset, frames):
         r = estimator.predict(rgb, depth_in, None)
         part = frame_pixels(depth_in, ref, r, mask)
         parts.append(part)
@@ -141,18 +141,14 @@ def evaluate_cues(
     ``evaluate_real``."""
     from glareguard import metrics
     from glareguard.training.cues import CUES, cue_scores
-    from glareguard.training.real_metrics import HEURISTIC, heuristic_reliability
+    from glareguard.training.real_metrics import HEURISTIC, auprc_or_none, heuristic_reliability
 
-    _real_frames(dataset)
+    frames = _real_frames(dataset)  # a bad layout is refused before the model loads
     estimator.setup()
     pooled: dict[str, list[npt.NDArray[np.float64]]] = {}
     labels: list[npt.NDArray[np.bool_]] = []
     per_frame: list[dict[str, Any]] = []
-
-    def auprc_or_none(score: npt.NDArray[np.float64], lab: npt.NDArray[np.bool_]) -> float | None:
-        return metrics.auprc(score, lab) if lab.any() else None
-
-    for stem, rgb, depth_in, ref, mask in _load_real(dataset):
+    for stem, rgb, depth_in, ref, mask in _load_real(dataset, frames):
         wrong, valid = metrics.wrong_while_valid(depth_in, ref)
         scores = cue_scores(depth_in, rgb)
         scores["model"] = 1.0 - estimator.predict(rgb, depth_in, None).astype(np.float64)
@@ -208,11 +204,11 @@ RealFrame = tuple[
 ]
 
 
-def _load_real(dataset: Path) -> Iterator[RealFrame]:
-    """(name, rgb, depth m with holes 0, reference m with holes 0, transparent mask or None) per frame."""
-    frames_list = _real_frames(dataset)
+def _load_real(dataset: Path, frames: list[tuple[str, str]]) -> Iterator[RealFrame]:
+    """(name, rgb, depth m with holes 0, reference m with holes 0, transparent mask or None) for each
+    (depth, rgb) pair of ``_real_frames(dataset)``."""
     scale, _ = depth_scale_of(dataset)
-    for dname, rname in frames_list:
+    for dname, rname in frames:
         stem = Path(dname).name
         d = load_depth(dataset / dname, scale)
         ref_path = dataset / "depth_ref" / stem

@@ -114,7 +114,7 @@ def frame_pixels(
     )
 
 
-def _auprc(scores: npt.NDArray[np.float64], labels: npt.NDArray[np.bool_]) -> float | None:
+def auprc_or_none(scores: npt.NDArray[np.float64], labels: npt.NDArray[np.bool_]) -> float | None:
     """AUPRC, or None (JSON null) when it is undefined: no pixel or no positive."""
     if labels.size == 0 or not labels.any():
         return None
@@ -141,11 +141,13 @@ def summarize(parts: list[FramePixels], with_diagram: bool = False) -> dict[str,
         "pixels_valid": int(wrong.size),
         "wrong_while_valid": int(wrong.sum()),
         "base_rate": float(wrong.mean()) if wrong.size else None,
-        "auprc_model": _auprc(cat([p.score_model for p in parts]), wrong),
-        "auprc_heuristic": _auprc(cat([p.score_heuristic for p in parts]), wrong),
+        "auprc_model": auprc_or_none(cat([p.score_model for p in parts]), wrong),
+        "auprc_heuristic": auprc_or_none(cat([p.score_heuristic for p in parts]), wrong),
     }
     if all(p.score_mask is not None for p in parts):
-        out["auprc_mask"] = _auprc(cat([p.score_mask for p in parts if p.score_mask is not None]), wrong)
+        out["auprc_mask"] = auprc_or_none(
+            cat([p.score_mask for p in parts if p.score_mask is not None]), wrong
+        )
     cal_model = metrics.calibration(r, within) if r.size else None
     cal_heur = metrics.calibration(r_h, within) if r.size else None
     out["ece_model"] = None if cal_model is None else cal_model.ece

@@ -308,9 +308,15 @@ def run_stride_bench(
     the stride differs. The strides run interleaved, frame by frame, like ``run_fusion_bench``.
     """
     from glareguard.settings import load_settings
+    from glareguard.sim import SCENES
 
-    if not strides or strides[0] != 1:
-        raise InputError("strides must start with 1 (the reference map)")
+    # refused before any frame is rendered
+    if not strides or strides[0] != 1 or any(not 1 <= s <= 8 for s in strides):
+        raise InputError(
+            f"strides must start with 1 (the reference map) and stay in 1..8, got {list(strides)}"
+        )
+    if scene not in SCENES:
+        raise InputError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
     intr = D435_848x480
     frames = make_frames(n_frames, seed=seed, scene=scene, progress=progress)
     engines: dict[int, CostmapEngine] = {}

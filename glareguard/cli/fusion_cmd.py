@@ -4,11 +4,34 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from glareguard.cli.app import check_out_file, write_out_text
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+
+@contextmanager
+def _stage_progress(console: Console) -> Iterator[Callable[[str, int, int], None]]:
+    """A rich progress bar per stage; yields the ``progress(stage, done, total)`` the benches call."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeRemainingColumn
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console) as bar:
+        tasks: dict[str, TaskID] = {}
+
+        def progress(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done)
+
+        yield progress
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
@@ -27,33 +50,12 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")
         from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TaskID,
-            TextColumn,
-            TimeRemainingColumn,
-        )
         from rich.table import Table
 
         from glareguard.bench.fusion import run_fusion_bench
 
         console = Console()
-        with Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeRemainingColumn(),
-            console=console,
-        ) as bar:
-            tasks: dict[str, TaskID] = {}
-
-            def progress(stage: str, done: int, total: int) -> None:
-                if stage not in tasks:
-                    tasks[stage] = bar.add_task(stage, total=total)
-                bar.update(tasks[stage], completed=done)
-
+        with _stage_progress(console) as progress:
             result = run_fusion_bench(frames, octomap_frames=octomap_frames, seed=seed, progress=progress)
 
         table = Table(title=f"fusion update per frame, 848x480, {frames} frames")
@@ -89,33 +91,20 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     ) -> None:
         """rgf.pixel_stride: fusion update time per frame and the final map against stride 1."""
         from glareguard.errors import InputError
-        from glareguard.sim import SCENES
 
         check_out_file(out)
         try:
             values = [int(v) for v in strides.split(",") if v.strip()]
         except ValueError as exc:
             raise InputError(f"--strides must be comma-separated integers, got {strides!r}") from exc
-        if not values or values[0] != 1 or any(not 1 <= v <= 8 for v in values):
-            raise InputError(f"--strides must start with 1 and stay in 1..8, got {strides!r}")
-        if scene not in SCENES:
-            raise InputError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
         os.environ.setdefault("NUMBA_NUM_THREADS", "1")
         from rich.console import Console
-        from rich.progress import Progress
         from rich.table import Table
 
         from glareguard.bench.fusion import run_stride_bench
 
         console = Console()
-        with Progress(console=console) as bar:
-            tasks: dict[str, int] = {}
-
-            def progress(stage: str, done: int, total: int) -> None:
-                if stage not in tasks:
-                    tasks[stage] = int(bar.add_task(stage, total=total))
-                bar.update(tasks[stage], completed=done)  # type: ignore[arg-type]
-
+        with _stage_progress(console) as progress:
             result = run_stride_bench(frames, values, seed=seed, scene=scene, progress=progress)
         table = Table(title=f"rgf.pixel_stride, {result['input']}, {frames} frames")
         cols = (

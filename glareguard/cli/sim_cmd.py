@@ -204,6 +204,8 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
                         "frames": frames,
                         "sequences": sequences,
                         "seed": seed,
+                        "width": k.width,
+                        "height": k.height,
                         "definitions": metrics.DEFINITIONS,
                         "rows": results,
                     },

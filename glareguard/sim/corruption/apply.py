@@ -15,7 +15,7 @@ from glareguard.sim import materials as M
 from glareguard.sim.corruption import profile as P
 from glareguard.sim.corruption.glass import glass_return
 from glareguard.sim.corruption.holes import edge_hole, grazing_hole, weak_return_hole
-from glareguard.sim.corruption.multipath import spike_offset
+from glareguard.sim.corruption.multipath import FB_NATIVE_PX_M, spike_offset
 from glareguard.sim.corruption.noise import stereo_depth
 from glareguard.sim.corruption.specular import specular_effect
 from glareguard.sim.corruption.sunlight import sun_effect
@@ -75,9 +75,13 @@ def corrupt(
     """Write the measured depth ``out`` (float32 m, 0 = hole) and ``code`` (uint8) for one frame."""
     height, width = depth_gt.shape
     gh, gw = gauss.shape
-    sigma0 = params[P.P_SUBPIX]
+    # Matching error and quantisation are specified in px of the native 848 x 480 stream and scaled to
+    # this stream's f b, so a lower-resolution stream has the native depth errors (it stands in for the
+    # native stream decimated, as the evaluation's 424 x 240 does); at 848 x 480 the scale is 1.
+    s_native = fb / FB_NATIVE_PX_M
+    sigma0 = params[P.P_SUBPIX] * s_native
     sun_on = 1.0 if sun.max() > 0.0 else 0.0
-    quant = params[P.P_QUANT]
+    quant = params[P.P_QUANT] * s_native
     for v in range(height):
         for u in range(width):
             z = depth_gt[v, u]

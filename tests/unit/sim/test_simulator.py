@@ -117,3 +117,15 @@ def test_glass_see_through_at_l2() -> None:
     assert np.any(code == ARTIFACT_NAMES.index("glass_see_through")) or np.any(
         code == ARTIFACT_NAMES.index("glass_hole")
     )
+
+
+def test_depth_error_does_not_depend_on_stream_resolution() -> None:
+    # Matching noise and quantisation are native-px quantities: a 424 x 240 stream (the evaluation's)
+    # stands in for the native stream decimated, so its depth errors match 848 x 480. Specified in
+    # stream px instead, they made the half-resolution RMSE 1.5x the native one on these frames.
+    from glareguard.sim.stats import run_stats
+
+    native = run_stats("corridor", "L0", 6, seed=3).depth
+    half = run_stats("corridor", "L0", 6, seed=3, intrinsics=D435_848x480.scaled(424, 240)).depth
+    assert 0.75 < half.rmse_m / native.rmse_m < 1.33
+    assert abs(half.hole_rate - native.hole_rate) < 0.01

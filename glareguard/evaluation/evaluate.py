@@ -66,6 +66,15 @@ def resolve_model(model: Path | None) -> Path:
     return path
 
 
+def _shown_path(path: Path) -> str:
+    """``path`` relative to the working directory when it lies below it, so a report made in a checkout
+    does not name the machine's folders."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def run_evaluation(
     profile: EvalProfile,
     out_dir: Path,
@@ -103,7 +112,7 @@ def run_evaluation(
     runtime = measure_runtime(str(model_path), profile.runtime_frames)
     results: dict[str, Any] = {
         "profile": profile.name,
-        "model": {"path": str(model_path), "model_id": est.model_id, "tau_r": est.tau_r},
+        "model": {"path": _shown_path(model_path), "model_id": est.model_id, "tau_r": est.tau_r},
         "config": {
             **profile.model_dump(),
             "trials_planned": len(specs),

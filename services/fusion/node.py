@@ -235,7 +235,11 @@ class FusionNode:
                 )
             else:
                 pairing = FramePairing(
-                    st.join_wait_s, st.join_wait_periods, st.max_pending, st.join_wait_min_s
+                    st.join_wait_s,
+                    st.join_wait_periods,
+                    st.max_pending,
+                    st.join_wait_min_s,
+                    latency_factor=st.join_wait_latency_factor,
                 )
             reuse: MapReuse[ReliabilityMap] = MapReuse(
                 st.reuse_max_age_s, st.reuse_max_translation_m, st.reuse_max_rotation_deg

@@ -198,3 +198,13 @@ def test_every_frame_is_released_exactly_once_under_mixed_input() -> None:
     got += [r.seq for r in p.release(t + 1.0)]
     assert got == list(range(300))
     assert sum(p.released.values()) == 300 and p.pending == 0
+
+
+@pytest.mark.parametrize(("factor", "deadline_s"), [(0.0, 2 * PERIOD_NS / 1e9), (1.5, 1.5 * 0.06)])
+def test_the_deadline_grows_with_the_longest_recent_join_wait(factor: float, deadline_s: float) -> None:
+    p = pairing(max_wait_s=0.3, wait_periods=2.0, latency_factor=factor)
+    frame(p, 0, 0.0)
+    frame(p, 1, 0.0)  # the period estimate: 1/30 s, so 2 periods = 66.7 ms
+    p.add_map(0, "m0")
+    assert out(p.release(0.06)) == [(0, "m0", "joined")]  # its map took 60 ms
+    assert p.deadline_s == pytest.approx(deadline_s)

@@ -164,6 +164,15 @@ def test_the_deadline_follows_the_source_rate() -> None:
     assert rig.node.base.counters["frames_reliability_late"] == 3
 
 
+def test_the_deadline_follows_the_reliability_latency_setting() -> None:
+    # The setting used to stop at the node: every camera's pairing ran with factor 0, so on a slow host
+    # the deadline stayed at 2 frame periods, below the reliability stage's latency, and most frames were
+    # fused with another frame's map.
+    assert Rig().node.pairing.latency_factor == 1.5
+    assert Rig(join_wait_latency_factor=2.5).node.pairing.latency_factor == 2.5
+    assert Rig(join_wait_latency_factor=0.0).node.pairing.latency_factor == 0.0
+
+
 def test_fallback_when_maps_stop_and_recovery_when_they_return() -> None:
     rig = Rig(reliability_timeout_s=0.2, join_wait_s=0.05, overload="fuse", gate_window_s=0.2)
     rig.frames.put(codec.encode(frame(1)))

@@ -276,6 +276,20 @@ class Costmap(_Message):
         description="false when the frame was fused without the method's reliability gate (drm_rgf "
         "without a DRM-Net map: validity gating only); such a map is not what the method claims",
     )
+    reliability_seq: int | None = Field(
+        default=None,
+        ge=0,
+        description="header.seq of the frame whose reliability map gated this one: header.seq itself "
+        "for its own map, another frame's (fusion's overload rule reused that map) otherwise; null when "
+        "no map gated it (ungated, or a method that uses none)",
+    )
+    reliability_offset_ms: float | None = Field(
+        default=None,
+        ge=0,
+        allow_inf_nan=False,
+        description="capture-time distance (ms) between this frame and the frame of the reliability map "
+        "that gated it: 0 for its own map, > 0 for a reused one; null when no map gated it",
+    )
     robot_pose: tuple[float, float, float] | None = Field(
         default=None,
         description="camera x, y (m) and heading yaw (rad, from +x towards +y) in frame_id at the fused frame",
@@ -303,6 +317,10 @@ class Costmap(_Message):
 
     @model_validator(mode="after")
     def _shapes(self) -> Costmap:
+        if (self.reliability_seq is None) != (self.reliability_offset_ms is None):
+            raise ValueError("reliability_seq and reliability_offset_ms are both set or both null")
+        if not self.gated and self.reliability_seq is not None:
+            raise ValueError("an ungated costmap has no reliability map (reliability_seq must be null)")
         _check_2d(self.occupancy, "occupancy", ("int8",), None)
         _check_2d(self.costs, "costs", ("uint8",), self.occupancy.shape)
         if self.occupancy.size and (int(self.occupancy.min()) < -1 or int(self.occupancy.max()) > 100):

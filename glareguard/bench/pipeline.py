@@ -41,6 +41,8 @@ DEFINITIONS = {
     "dropped": "frames published in the window without a costmap received for them",
     "costmaps_ungated": "costmaps fused without the reliability gate (gated: false)",
     "gated_share": "gated costmaps / costmaps received",
+    "own_map_share": "costmaps gated by their own frame's reliability map / costmaps received (the rest "
+    "of the gated ones reused another frame's map: fusion's overload rule)",
     "cpu_share": "process CPU seconds (user+system, all threads) / window wall seconds; 1.0 = one core",
     "sustained": "dropped + ungated costmaps <= 1 %, no fallback costmaps, source achieved "
     ">= 97 % of the target rate",
@@ -110,7 +112,7 @@ def measure(
     from glareguard.schemas.messages import Costmap
 
     names = [n for n in sup.opts.services if n in sup.children]
-    rx: list[tuple[tuple[str, int], float, bool, dict[str, float], bool]] = []
+    rx: list[tuple[tuple[str, int], float, bool, dict[str, float], bool, bool]] = []
 
     def take() -> None:
         for s in sub.drain():
@@ -122,6 +124,7 @@ def measure(
                     cm.fallback,
                     cm.header.timings_ms,
                     not cm.gated,
+                    cm.reliability_seq == cm.header.seq,
                 )
             )
 
@@ -202,6 +205,7 @@ def measure(
         "fallback_costmaps": sum(1 for r in in_window if r[2]),
         "costmaps_ungated": without_reliability,
         "gated_share": round(1.0 - without_reliability / n_got, 5) if n_got else None,
+        "own_map_share": round(len({r[0] for r in in_window if r[5]}) / n_got, 5) if n_got else None,
         "gated_of_frames": round((n_got - without_reliability) / expected, 5) if expected else None,
         "reliability_skipped": skipped1 - skipped0,
         "source_late_frames": late1 - late0,
@@ -315,7 +319,7 @@ def _fmt(v: Any) -> str:
 def _print(report: dict[str, Any], console: Console) -> None:
     table = Table(title="pipeline: frames sent/got, costmaps/s, dropped, end-to-end ms, sustained")
     # short headers: the table must fit 80 columns when the output is not a terminal
-    for col in ("Hz", "s", "sent", "got", "got/s", "drop", "gated%", "p50", "p99", "ok"):
+    for col in ("Hz", "s", "sent", "got", "got/s", "drop", "gated%", "own%", "p50", "p99", "ok"):
         table.add_column(col, justify="right")
     for step in [report["main"], *report["ramp"]]:
         e = step["end_to_end_ms"]
@@ -327,6 +331,7 @@ def _print(report: dict[str, Any], console: Console) -> None:
             _fmt(step["costmap_rate_hz"]),
             _fmt(step["dropped"]),
             "–" if step.get("gated_share") is None else f"{100 * step['gated_share']:.1f}",
+            "–" if step.get("own_map_share") is None else f"{100 * step['own_map_share']:.1f}",
             _fmt(e["p50"]),
             _fmt(e["p99"]),
             "yes" if step["sustained"] else "no",

@@ -232,8 +232,13 @@ def _watch(sup: Any, stop: dict[str, bool], duration: float | None, t0: float, r
 
 
 def _summary(sup: Any, ended: str, took_s: float, run_s: float) -> None:
-    total, ungated = sup.costmaps_total, sup.costmaps_ungated
-    share = f"{100 * (total - ungated) / total:.1f} % gated" if total else "none"
+    total, ungated, reused = sup.costmaps_total, sup.costmaps_ungated, sup.costmaps_reused
+    share = "none"
+    if total:
+        share = (
+            f"{100 * (total - ungated) / total:.1f} % gated: {total - ungated - reused} by their own "
+            f"reliability map, {reused} by a reused one"
+        )
     rate = f"{total / run_s:.1f}/s over {run_s:.1f} s" if run_s > 0 else "-"
     src = sup.heartbeats.get("source")
     frames = "?" if src is None else src[0].counters.get("frames_out", "?")

@@ -104,8 +104,9 @@ class Supervisor:
         self._reported: set[int] = set()
         self.costmaps_total = 0
         self.costmaps_ungated = 0
+        self.costmaps_reused = 0  # gated by another frame's reliability map (fusion's overload rule)
         # (arrival, end-to-end ms, gated) of each costmap of the last 10 s
-        self._recent: deque[tuple[float, float, bool]] = deque()
+        self._recent: deque[tuple[float, float, bool, bool]] = deque()
 
     # ---- lifecycle -------------------------------------------------------------------------------
     def __enter__(self) -> Supervisor:
@@ -313,8 +314,10 @@ class Supervisor:
                 self.last_costmap = cm
                 self.costmaps_total += 1
                 self.costmaps_ungated += 0 if cm.gated else 1
+                reused = cm.reliability_seq is not None and cm.reliability_seq != cm.header.seq
+                self.costmaps_reused += reused
                 e2e_ms = (sample.received_ns - cm.header.stamp_ns) / 1e6
-                self._recent.append((time.monotonic(), e2e_ms, cm.gated))
+                self._recent.append((time.monotonic(), e2e_ms, cm.gated, reused))
         cutoff = time.monotonic() - 10.0
         while self._recent and self._recent[0][0] < cutoff:
             self._recent.popleft()
@@ -340,7 +343,13 @@ class Supervisor:
     def gated_share(self, window_s: float = 10.0) -> float | None:
         """Share of the costmaps of the last ``window_s`` fused with the reliability gate."""
         cutoff = time.monotonic() - window_s
-        recent = [g for t, _, g in self._recent if t >= cutoff]
+        recent = [g for t, _, g, _ in self._recent if t >= cutoff]
+        return None if not recent else sum(recent) / len(recent)
+
+    def reused_share(self, window_s: float = 10.0) -> float | None:
+        """Share of the costmaps of the last ``window_s`` gated by another frame's reliability map."""
+        cutoff = time.monotonic() - window_s
+        recent = [r for t, _, _, r in self._recent if t >= cutoff]
         return None if not recent else sum(recent) / len(recent)
 
     def exit_reason(self, name: str, code: int) -> str:
@@ -396,5 +405,8 @@ class Supervisor:
         cm = self.last_costmap
         slow = "?" if cm is None else ("SLOW-DOWN" if (cm.degraded or cm.fallback) else "normal")
         gated = self.gated_share()
+        reused = self.reused_share()
         gated_txt = "gated -" if gated is None else f"gated {100 * gated:5.1f} %"
+        if reused:
+            gated_txt += f" ({100 * reused:.1f} % by a reused map)"
         return " | ".join(parts) + f" | costmaps {rate:4.1f}/s {gated_txt} e2e p50 {p50:5.1f} ms | {slow}"

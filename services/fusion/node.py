@@ -15,6 +15,9 @@ to the ``overload`` policy:
 Every such frame is counted (``frames_without_reliability``, split by why, and by what was done:
 ``frames_reused_map`` / ``frames_not_fused`` / ``frames_ungated``). An ungated frame enters the
 degraded-mode ratio as fully unreliable. Methods other than drm_rgf need no maps: they never wait.
+Each costmap names the map that gated it (``reliability_seq``: its own frame's seq or a reused map's;
+``reliability_offset_ms``: how far apart the two frames were captured), so a reused map is never
+mistaken for the frame's own.
 
 Fallback (declared): when no reliability map arrived for ``reliability_timeout_s`` while frames keep
 arriving, each frame is fused at once with R = 1 on every pixel: in RGF that is the validity/range
@@ -468,6 +471,8 @@ class FusionNode:
             costs=snap.costs,
             method=self.settings.method if gated else FALLBACK_METHOD,
             gated=gated,
+            reliability_seq=None if rm is None else rm.header.seq,
+            reliability_offset_ms=self._offset_ms(frame, rm, reused),
             robot_pose=pose_xy_yaw(frame.T_world_camera),
             # the mode: maps stale for reliability_timeout_s (one frame without its map is not it)
             fallback=not gated and self.fallback,
@@ -482,6 +487,14 @@ class FusionNode:
         self.base.count("costmaps_out")
         self._last_seq = seq
         return 1
+
+    @staticmethod
+    def _offset_ms(frame: RgbdFrame, rm: ReliabilityMap | None, reused: bool) -> float | None:
+        """Capture-time distance to the frame of the map that gated ``frame``; a map's header stamp is
+        its frame's capture time (the wire contract), and its own map is that of the same frame."""
+        if rm is None:
+            return None
+        return abs(frame.header.stamp_ns - rm.header.stamp_ns) / 1e6 if reused else 0.0
 
     def _publish_slowdown(self, now: float) -> None:
         decision = self.policy.decide(now, self.fallback, self._degraded)

@@ -1,5 +1,5 @@
 """The live dashboard page (static HTML fed by ``/events``): the robot's state and every reason for it
-in a banner (red while degraded, saying why), the method in use, the gated share of the gate window,
+in a banner (red while degraded, saying why), the method in use, the gated share of the gate window (and how many by a reused map),
 the effective slow-down beside fusion's own trigger, the costmap (robot, legend, scale bar, UNGATED
 marking), the reliability overlay, the services and an end-to-end latency chart.
 
@@ -65,6 +65,7 @@ DASHBOARD_HTML = """<!doctype html>
 <script>
 const robot=new URLSearchParams(location.search).get("robot");const rq=robot?"robot="+encodeURIComponent(robot):"";
 const LABEL={ungated_frames:"costmaps fused without the reliability gate",costmap_stale:"costmap stale",
+ reliability_reused:"most costmaps gated by another frame's reliability map",
  no_costmap:"no costmap yet",service_missing:"a service is missing or silent",service_not_ok:"a service is not ok",
  fallback:"fusion in fallback (no reliability maps)",low_reliability:"low reliability (degraded sensing)",
  reliability_stale:"reliability maps stale",clear:"clear"};
@@ -95,9 +96,10 @@ function show(d){last=Date.now();const ok=d.status==="ok";
  tile("t-method",d.method==null?false:(d.gated!==false));
  $("method-s").textContent=d.method==null?"no costmap yet":(d.gated===false?"latest map UNGATED (no reliability gate)":"latest map gated"+(d.fallback?" · fallback":""));
  $("win").textContent=d.gate_window_s;
- const ungated=(d.reasons||[]).includes("ungated_frames");
+ const ungated=(d.reasons||[]).some(r=>r==="ungated_frames"||r==="reliability_reused");
  $("gated").textContent=d.gated_share==null?"–":Math.round(d.gated_share*100)+" %";tile("t-gated",d.gated_share==null?false:!ungated);
- $("gated-s").textContent=d.costmaps_in_window?((d.costmaps_in_window-d.ungated_in_window)+" of "+d.costmaps_in_window+" costmaps gated"):"no costmap in the window";
+ $("gated-s").textContent=d.costmaps_in_window?((d.costmaps_in_window-d.ungated_in_window)+" of "+d.costmaps_in_window+" costmaps gated"
+  +(d.reused_in_window?" · "+d.reused_in_window+" by a reused map (≤ "+fmt(d.max_reliability_offset_ms,0)+" ms apart)":"")):"no costmap in the window";
  $("slow").textContent=d.effective_active?"ACTIVE":"off";tile("t-slow",!d.effective_active);
  $("slow-s").textContent=d.effective_active?"because: "+d.effective_reasons.map(lab).join(" · "):"full speed allowed";
  $("trig").textContent=d.slowdown_active==null?"unknown":(d.slowdown_active?"active":"clear");
@@ -113,7 +115,8 @@ function show(d){last=Date.now();const ok=d.status==="ok";
    const td=document.createElement("td");td.textContent=t;if(c)td.className=c;tr.appendChild(td);});return tr;}));
  $("cameras").replaceChildren(...Object.entries(d.cameras||{}).map(([n,c])=>{const tr=document.createElement("tr");
   const gs=c.gated_share==null?"–":Math.round(c.gated_share*100)+" %";
-  [[n,""],[c.healthy?"fresh":"STALE",c.healthy?"ok":"degraded"],[gs+" of "+c.costmaps_in_window,c.ungated_in_window?"degraded":""],
+  const rs=c.reused_in_window?" ("+c.reused_in_window+" reused)":"";
+  [[n,""],[c.healthy?"fresh":"STALE",c.healthy?"ok":"degraded"],[gs+" of "+c.costmaps_in_window+rs,c.ungated_in_window?"degraded":""],
    [fmt(c.costmap_age_s,2)+" s",""]].forEach(([t,k])=>{const td=document.createElement("td");td.textContent=t;if(k)td.className=k;tr.appendChild(td);});return tr;}));
  hist.push([d.e2e_p50_ms,d.e2e_p99_ms]);if(hist.length>120)hist.shift();draw();
  if(d.costmap_seq!=null)refresh("costmap","/costmap.png");refresh("rel","/reliability.png");

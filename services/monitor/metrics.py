@@ -71,6 +71,17 @@ class FleetCollector:
                 "costmaps of the gate window fused without the reliability gate",
                 labels=R,
             ),
+            "reused_in_window": GaugeMetricFamily(
+                "glareguard_reused_map_costmaps_in_window",
+                "costmaps of the gate window gated by another frame's reliability map (fusion's reuse)",
+                labels=R,
+            ),
+            "offset": GaugeMetricFamily(
+                "glareguard_reliability_offset_max_seconds",
+                "largest capture-time distance between a costmap's frame and the frame of the reliability "
+                "map that gated it, over the gate window (absent when no map gated one)",
+                labels=R,
+            ),
             "latency": GaugeMetricFamily(
                 "glareguard_latency_seconds",
                 "latency percentiles per stage over the sliding window (end_to_end: capture to monitor)",
@@ -143,6 +154,9 @@ class FleetCollector:
             g["gated"].add_metric([rid], float(health["gated_share"]))
         g["in_window"].add_metric([rid], float(health["costmaps_in_window"]))
         g["ungated_in_window"].add_metric([rid], float(health["ungated_in_window"]))
+        g["reused_in_window"].add_metric([rid], float(health["reused_in_window"]))
+        if health["max_reliability_offset_ms"] is not None:
+            g["offset"].add_metric([rid], float(health["max_reliability_offset_ms"]) / 1000.0)
         cm = state.costmap()
         if cm is not None:
             info.add_metric(

@@ -41,6 +41,14 @@ class MonitorSettings(BaseModel):
         description="more than this share of the window's costmaps fused without the reliability gate "
         "(Costmap.gated false): degraded",
     )
+    max_reused_share: float = Field(
+        default=0.75,
+        ge=0.0,
+        le=1.0,
+        description="more than this share of the window's costmaps gated by another frame's reliability "
+        "map (fusion's overload rule reused it): degraded; 0.75 is fewer than 1 in 4 fused frames with "
+        "a map of their own",
+    )
     latency_window_s: float = Field(default=10.0, gt=0, description="sliding window of /latency")
     latency_max_samples: int = Field(default=2000, gt=0)
     transitions_kept: int = Field(default=50, gt=0, description="slow-down transitions listed by /slowdown")

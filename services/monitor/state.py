@@ -6,6 +6,9 @@ machine code in ``reasons`` and as text in ``problems``:
 
 - ``ungated_frames``: of the costmaps received in the last ``gate_window_s``, more than
   ``max_ungated_share`` were fused without the method's reliability gate (``Costmap.gated`` false);
+- ``reliability_reused``: of the same costmaps, more than ``max_reused_share`` were gated by another
+  frame's reliability map (fusion's overload rule: ``Costmap.reliability_seq`` is not the frame's own
+  seq), i.e. the reliability service keeps up with too few of the frames fused;
 - ``no_costmap`` / ``costmap_stale``: no costmap yet, or the last one is older than ``costmap_stale_s``;
 - ``service_missing``: an expected service has no liveliness token, no heartbeat yet or a stale one
   (older than ``max(heartbeat_stale_s, 3 x its period)``);
@@ -20,7 +23,7 @@ import time
 from collections import Counter, deque
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -36,9 +39,28 @@ from glareguard.services.monitor.latency import LatencyWindow
 from glareguard.services.monitor.settings import MonitorSettings
 
 END_TO_END = "end_to_end"
-REASONS = ("no_costmap", "costmap_stale", "fallback", "ungated_frames", "service_missing", "service_not_ok")
+REASONS = (
+    "no_costmap",
+    "costmap_stale",
+    "fallback",
+    "ungated_frames",
+    "reliability_reused",
+    "service_missing",
+    "service_not_ok",
+)
 """Every machine code ``health()["reasons"]`` can hold, most severe first."""
 GATE_LOG_MAX = 100_000  # bound of the gate window's log (>= 1 s at any rate a host can fuse)
+
+
+class _Gate(NamedTuple):
+    """How one costmap of the gate window was gated."""
+
+    mono: float
+    gated: bool
+    method: str
+    camera: str
+    reused: bool  # gated by another frame's reliability map
+    offset_ms: float | None  # capture-time distance to that map's frame; None: no map
 
 
 @dataclass(frozen=True)
@@ -59,8 +81,8 @@ class MonitorState:
         self._alive: set[str] = set()
         self._costmap: Costmap | None = None
         self._costmap_mono: float | None = None
-        # (arrival time, gated, method, camera) of each costmap of the last gate_window_s, oldest first
-        self._gates: deque[tuple[float, bool, str, str]] = deque(maxlen=GATE_LOG_MAX)
+        # each costmap of the last gate_window_s, oldest first
+        self._gates: deque[_Gate] = deque(maxlen=GATE_LOG_MAX)
         # arrival time of each camera's newest costmap (a rig: the camera whose frame it folded in)
         self._camera_mono: dict[str, float] = {}
         self._reliability: npt.NDArray[np.float32] | None = None
@@ -101,9 +123,10 @@ class MonitorState:
             self.latency.add(stage, ms, t)
         with self._lock:
             self._costmap, self._costmap_mono = cm, t
-            self._gates.append((t, cm.gated, cm.method, cm.camera_id))
+            reused = cm.reliability_seq is not None and cm.reliability_seq != cm.header.seq
+            self._gates.append(_Gate(t, cm.gated, cm.method, cm.camera_id, reused, cm.reliability_offset_ms))
             self._camera_mono[cm.camera_id] = t
-            while self._gates and self._gates[0][0] <= t - self.settings.gate_window_s:
+            while self._gates and self._gates[0].mono <= t - self.settings.gate_window_s:
                 self._gates.popleft()
             self.counters["costmaps_received"] += 1
 
@@ -189,7 +212,7 @@ class MonitorState:
                 service_findings.extend((code, f"{name}: {text}") for code, text in findings)
             cm = self._costmap
             costmap_age = None if self._costmap_mono is None else round(t - self._costmap_mono, 3)
-            window = [g for g in self._gates if t - s.gate_window_s < g[0] <= t]
+            window = [g for g in self._gates if t - s.gate_window_s < g.mono <= t]
             camera_seen = dict(self._camera_mono)
         findings = []
         if costmap_age is None:
@@ -201,7 +224,7 @@ class MonitorState:
         fallback = bool(cm is not None and cm.fallback)
         if fallback:
             findings.append(("fallback", "fusion is in fallback (reliability maps missing or stale)"))
-        ungated = [method for _, gated, method, _ in window if not gated]
+        ungated = [g.method for g in window if not g.gated]
         gated_share = None if not window else round(1.0 - len(ungated) / len(window), 4)
         if window and len(ungated) / len(window) > s.max_ungated_share:
             methods = ", ".join(sorted(Counter(ungated)))
@@ -213,10 +236,21 @@ class MonitorState:
                     f"{100 * s.max_ungated_share:g} % is not allowed",
                 )
             )
+        reuse = _reuse_of(window)
+        if window and reuse["reused_in_window"] / len(window) > s.max_reused_share:
+            findings.append(
+                (
+                    "reliability_reused",
+                    f"{reuse['reused_in_window']} of {len(window)} costmaps in the last "
+                    f"{s.gate_window_s:g} s were gated by another frame's reliability map (up to "
+                    f"{reuse['max_reliability_offset_ms']:g} ms apart): the reliability service keeps up "
+                    f"with too few frames; more than {100 * s.max_reused_share:g} % is not allowed",
+                )
+            )
         cameras: dict[str, Any] = {}
         for cam, seen_mono in sorted(camera_seen.items()):
-            mine = [g for g in window if g[3] == cam]
-            n_ungated = sum(1 for g in mine if not g[1])
+            mine = [g for g in window if g.camera == cam]
+            n_ungated = sum(1 for g in mine if not g.gated)
             cam_age = round(t - seen_mono, 3)
             stale = cam_age > s.costmap_stale_s
             cameras[cam] = {
@@ -224,6 +258,7 @@ class MonitorState:
                 "gated_share": None if not mine else round(1.0 - n_ungated / len(mine), 4),
                 "costmaps_in_window": len(mine),
                 "ungated_in_window": n_ungated,
+                **_reuse_of(mine),
                 "healthy": not stale,
             }
             # one camera of a rig gone quiet while the others still update the costmap
@@ -248,8 +283,10 @@ class MonitorState:
             "gated_share": gated_share,
             "costmaps_in_window": len(window),
             "ungated_in_window": len(ungated),
+            **reuse,
             "gate_window_s": s.gate_window_s,
             "max_ungated_share": s.max_ungated_share,
+            "max_reused_share": s.max_reused_share,
             "cameras": cameras,
         }
 
@@ -405,6 +442,19 @@ class FleetState:
         body["robots"] = robots
         body["unhealthy_robots"] = unhealthy
         return body
+
+
+def _reuse_of(window: list[_Gate]) -> dict[str, Any]:
+    """How many of ``window``'s costmaps were gated by their own reliability map and how many by a reused
+    one, the reused share and the largest capture-time distance to a gating map (None: no map)."""
+    offsets = [g.offset_ms for g in window if g.offset_ms is not None]
+    reused = sum(1 for g in window if g.reused)
+    return {
+        "own_map_in_window": len(offsets) - reused,
+        "reused_in_window": reused,
+        "reused_share": None if not window else round(reused / len(window), 4),
+        "max_reliability_offset_ms": None if not offsets else round(max(offsets), 3),
+    }
 
 
 def _unique(items: Iterable[str]) -> list[str]:

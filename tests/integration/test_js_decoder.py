@@ -79,6 +79,12 @@ def test_nodejs_decodes_a_costmap_from_zenoh(router_endpoint: str, tmp_path: Pat
     js = json.loads(out.stdout)
     assert js["type"] == "Costmap" and js["robot_id"] == rid and js["seq"] == cm.header.seq
     assert js["schema_version"] == 1 and js["method"] == "drm_rgf" and js["fallback"] is False
+    # the map that gated it: its own (a reused one would name another frame and a capture-time distance)
+    assert js["gated"] is True and (js["reliability_seq"], js["reliability_offset_ms"]) == (
+        cm.header.seq,
+        cm.reliability_offset_ms,
+    )
+    assert cm.reliability_seq is not None
     assert js["shape"] == list(cm.shape) and js["resolution_m"] == cm.resolution_m
     assert js["origin_xy_m"] == list(cm.origin_xy_m)
     assert js["occupancy_dtype"] == "int8"

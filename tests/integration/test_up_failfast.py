@@ -169,7 +169,10 @@ def test_replay_processes_every_frame_and_ends(tmp_path: Path, model_path: Path)
     assert code == 0, out[-3000:]
     assert "end of input" in out
     flat = " ".join(out.split())
-    assert "90 frames published, 90 costmaps received (100.0 % gated, 0 ungated," in flat, out[-2000:]
+    assert (
+        "90 frames published, 90 costmaps received (100.0 % gated: 90 by their own reliability map, "
+        "0 by a reused one, 0 ungated,"
+    ) in flat, out[-2000:]
     # every frame got its own map: none skipped by the reliability service, none without one in fusion
     assert "reliability skipped 0 frames; fusion fused 0 without their own map" in flat, out[-2000:]
 

@@ -227,6 +227,32 @@ def test_non_rigid_pose_and_out_of_range_occupancy() -> None:
         decode(_pack(body), Costmap)
 
 
+def test_costmap_names_the_map_that_gated_it() -> None:
+    c = decode(
+        encode(costmap().model_copy(update={"reliability_seq": 6, "reliability_offset_ms": 33.3})), Costmap
+    )
+    assert (c.reliability_seq, c.reliability_offset_ms) == (6, 33.3)
+    assert (costmap().reliability_seq, costmap().reliability_offset_ms) == (None, None)
+
+
+@pytest.mark.parametrize(
+    ("fields", "match"),
+    [
+        ({"reliability_seq": 6}, "both set or both null"),
+        ({"reliability_offset_ms": 0.0}, "both set or both null"),
+        ({"reliability_seq": 6, "reliability_offset_ms": 0.0, "gated": False}, "ungated"),
+        ({"reliability_seq": -1, "reliability_offset_ms": 0.0}, "reliability_seq"),
+        ({"reliability_seq": 6, "reliability_offset_ms": -1.0}, "reliability_offset_ms"),
+        ({"reliability_seq": 6, "reliability_offset_ms": float("nan")}, "reliability_offset_ms"),
+    ],
+)
+def test_bad_reliability_provenance_is_refused(fields: dict[str, object], match: str) -> None:
+    body = _raw(costmap())
+    body.update(fields)
+    with pytest.raises(SchemaError, match=match):
+        decode(_pack(body), Costmap)
+
+
 def test_extra_fields_and_bad_robot_id_are_refused() -> None:
     body = _raw(costmap())
     body["surprise"] = 1

@@ -28,9 +28,10 @@ def frame(seq: int, depth_m: float = 1.0, stamp_ns: int | None = None) -> RgbdFr
     )
 
 
-def rmap(seq: int, value: float = 0.8) -> ReliabilityMap:
+def rmap(seq: int, value: float = 0.8, stamp_ns: int = 1) -> ReliabilityMap:
+    """The map of frame ``seq``; ``stamp_ns`` is that frame's capture time (the wire contract)."""
     return ReliabilityMap.quantise(
-        Header(robot_id=RID, seq=seq, stamp_ns=1, timings_ms={"reliability.infer": 2.0}),
+        Header(robot_id=RID, seq=seq, stamp_ns=stamp_ns, timings_ms={"reliability.infer": 2.0}),
         np.full(K.shape, value, np.float32),
         "fake",
         0.3,

@@ -111,13 +111,13 @@ def test_overload_reuse_takes_the_newest_map_within_its_bounds() -> None:
     assert rig.node.settings.overload == "reuse"
     t0 = time.time_ns()
     rig.frames.put(codec.encode(frame(1, stamp_ns=t0)))
-    rig.maps.put(codec.encode(rmap(1, 0.8)))
+    rig.maps.put(codec.encode(rmap(1, 0.8, stamp_ns=t0)))
     rig.node.step(0.0)
     # 2 is 33 ms after the map's frame: reused; 3 is 0.5 s after it: too old, not fused
     rig.frames.put(codec.encode(frame(2, stamp_ns=t0 + 33_000_000)))
     rig.frames.put(codec.encode(frame(3, stamp_ns=t0 + 500_000_000)))
     rig.frames.put(codec.encode(frame(4, stamp_ns=t0 + 533_000_000)))
-    rig.maps.put(codec.encode(rmap(4, 0.2)))
+    rig.maps.put(codec.encode(rmap(4, 0.2, stamp_ns=t0 + 533_000_000)))
     rig.node.step(0.0)
     out = rig.out()
     assert [(c.header.seq, c.method, c.gated) for c in out] == [
@@ -129,6 +129,21 @@ def test_overload_reuse_takes_the_newest_map_within_its_bounds() -> None:
     c = rig.node.base.counters
     assert (c["frames_reused_map"], c["frames_not_fused"], c["frames_ungated"]) == (1, 1, 0)
     assert out[0].robot_pose == (0.0, 0.0, 0.0)
+    # each costmap names the map that gated it: 2 says it was frame 1's, 33 ms apart
+    assert [(c.reliability_seq, c.reliability_offset_ms) for c in out] == [(1, 0.0), (1, 33.0), (4, 0.0)]
+
+
+def test_costmaps_without_a_map_name_none() -> None:
+    rig = Rig(overload="fuse")
+    rig.frames.put(codec.encode(frame(1)))
+    rig.frames.put(codec.encode(frame(2)))
+    rig.maps.put(codec.encode(rmap(2)))
+    rig.node.step(0.0)
+    out = rig.out()
+    assert [(c.gated, c.reliability_seq, c.reliability_offset_ms) for c in out] == [
+        (False, None, None),
+        (True, 2, 0.0),
+    ]
 
 
 def test_a_frame_whose_map_is_late_is_fused_at_its_deadline_and_the_map_counted() -> None:

@@ -28,9 +28,13 @@ def make_costmap(
     fallback: bool = False,
     rid: str = RID,
     pose: tuple[float, float, float] | None = (0.5, 0.25, 0.0),
+    map_seq: int | None = None,
+    camera: str = "front",
 ) -> Costmap:
+    """Costmap ``seq``; ``map_seq``: the frame whose reliability map gated it (None: not said)."""
     return Costmap(
         header=Header(robot_id=rid, seq=seq, stamp_ns=1_000_000 * seq),
+        camera_id=camera,
         frame_id="odom",
         resolution_m=0.05,
         origin_xy_m=(0.0, 0.0),
@@ -38,6 +42,8 @@ def make_costmap(
         costs=np.zeros((4, 4), np.uint8),
         method=method or ("drm_rgf" if gated else "validity_gating"),
         gated=gated,
+        reliability_seq=map_seq,
+        reliability_offset_ms=None if map_seq is None else 1.0 * abs(seq - map_seq),
         robot_pose=pose,
         fallback=fallback,
         low_reliability_ratio=0.0,
@@ -80,8 +86,10 @@ def state() -> MonitorState:
 def test_defaults_of_the_new_rules() -> None:
     s = MonitorSettings()
     assert (s.costmap_stale_s, s.gate_window_s, s.max_ungated_share) == (1.0, 1.0, 0.02)
+    assert s.max_reused_share == 0.75
     assert set(REASONS) == {
         "ungated_frames",
+        "reliability_reused",
         "costmap_stale",
         "no_costmap",
         "service_missing",
@@ -98,6 +106,56 @@ def test_all_gated_and_fresh_is_ok(state: MonitorState) -> None:
     assert h["reasons"] == [] and h["problems"] == []
     assert h["gated_share"] == 1.0 and h["costmaps_in_window"] == 30 and h["ungated_in_window"] == 0
     assert h["method"] == "drm_rgf" and h["gated"] is True
+
+
+def reused_stream(state: MonitorState, t0: float, n: int, own_every: int, camera: str = "front") -> float:
+    """``n`` costmaps at 30 Hz from ``t0``; every ``own_every``-th gated by its own map, the others by
+    the newest of those (fusion's reuse); seq k is captured k ms after seq 0."""
+    t = t0
+    for k in range(n):
+        t = t0 + k / 30
+        own = k - k % own_every
+        cm = make_costmap(k, map_seq=own, camera=camera)
+        state.on_costmap(cm, received_ns=1_000_000 * k + 5_000_000, now=t)
+    return t
+
+
+def test_health_counts_costmaps_gated_by_a_reused_map(state: MonitorState) -> None:
+    """Half the frames with their own map (the main job on a 2-core host): ok, and /health says so."""
+    beat(state, 100.0)
+    last = reused_stream(state, 99.0, 30, own_every=2)
+    h = state.health(now=last + 0.01)
+    assert h["status"] == "ok", h
+    assert h["gated_share"] == 1.0
+    assert (h["own_map_in_window"], h["reused_in_window"], h["reused_share"]) == (15, 15, 0.5)
+    assert h["max_reliability_offset_ms"] == 1.0 and h["max_reused_share"] == 0.75
+    cam = h["cameras"]["front"]
+    assert (cam["own_map_in_window"], cam["reused_in_window"], cam["reused_share"]) == (15, 15, 0.5)
+
+
+def test_mostly_reused_maps_are_degraded_and_say_so(state: MonitorState) -> None:
+    """1 frame in 5 with its own map: every costmap gated, yet 80 % by another frame's map."""
+    beat(state, 100.0)
+    last = reused_stream(state, 99.0, 30, own_every=5)
+    h = state.health(now=last + 0.01)
+    assert h["status"] == "degraded"
+    assert h["reasons"] == ["reliability_reused"]
+    assert h["problems"] == [
+        "24 of 30 costmaps in the last 1 s were gated by another frame's reliability map (up to 4 ms "
+        "apart): the reliability service keeps up with too few frames; more than 75 % is not allowed"
+    ]
+    assert h["gated_share"] == 1.0 and h["reused_share"] == 0.8 and h["max_reliability_offset_ms"] == 4.0
+    slow = state.slowdown(now=last + 0.01)
+    assert slow["effective_active"] is True and "reliability_reused" in slow["effective_reasons"]
+
+
+def test_reuse_is_not_counted_for_costmaps_that_do_not_say(state: MonitorState) -> None:
+    """A method with no maps (a baseline) or an older fusion sends no reliability_seq: nothing reused."""
+    beat(state, 100.0)
+    last = stream(state, 99.0, 30, 1 / 30)
+    h = state.health(now=last + 0.01)
+    assert (h["own_map_in_window"], h["reused_in_window"], h["reused_share"]) == (0, 0, 0.0)
+    assert h["max_reliability_offset_ms"] is None
 
 
 def test_mostly_ungated_costmaps_are_degraded_and_say_so(state: MonitorState) -> None:

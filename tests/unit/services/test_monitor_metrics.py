@@ -38,12 +38,16 @@ def value(text: str, name: str, **labels: str) -> float | None:
 
 
 def _fleet(now: float) -> FleetState:
-    """Two robots: robot1 healthy with latency samples, robot2 mostly ungated with an active trigger."""
+    """Two robots: robot1 healthy with latency samples, every other costmap gated by the previous frame's
+    map; robot2 mostly ungated with an active trigger."""
     fleet = FleetState(MonitorSettings(robot_ids=ROBOTS))
     for k, (rid, st) in enumerate(fleet.robots.items()):
         beat(st, now)
         for seq in range(10):
-            cm = make_costmap(seq, gated=rid == "robot1" or seq % 3 == 0, rid=rid)
+            if rid == "robot1":
+                cm = make_costmap(seq, rid=rid, map_seq=seq - seq % 2)
+            else:
+                cm = make_costmap(seq, gated=seq % 3 == 0, rid=rid)
             cm = cm.model_copy(
                 update={
                     "header": Header(
@@ -82,6 +86,10 @@ def test_exposition_parses_and_every_sample_names_its_robot() -> None:
     assert value(text, "glareguard_gated_share", robot="robot2") == pytest.approx(0.4)
     assert value(text, "glareguard_costmaps_in_window", robot="robot2") == 10.0
     assert value(text, "glareguard_ungated_costmaps_in_window", robot="robot2") == 6.0
+    assert value(text, "glareguard_reused_map_costmaps_in_window", robot="robot1") == 5.0
+    assert value(text, "glareguard_reliability_offset_max_seconds", robot="robot1") == pytest.approx(0.001)
+    assert value(text, "glareguard_reused_map_costmaps_in_window", robot="robot2") == 0.0
+    assert value(text, "glareguard_reliability_offset_max_seconds", robot="robot2") is None  # said by none
     for reason in REASONS:
         want = 1.0 if reason == "ungated_frames" else 0.0
         assert value(text, "glareguard_health_reason", robot="robot2", reason=reason) == want

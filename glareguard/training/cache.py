@@ -1,7 +1,8 @@
 """Per-sequence training cache: inputs at the network resolution, reference depth and targets.
 
 Pure numpy (no torch). Reference depth D* needs only recorded depth and poses; ground-truth depth, when
-a recording has one, is cached separately as an *evaluation* label and never reaches the targets.
+a recording has one, is cached separately as an *evaluation* label and reaches the targets only when
+the reference kind ``truth`` asks for it.
 
 Layout of one cached sequence ``<cache>/<name>/``:
 
@@ -14,6 +15,10 @@ Layout of one cached sequence ``<cache>/<name>/``:
 | ``corrupt.npy`` | uint8 (N, h, w) evaluation label from depth_gt (only when the recording has it) |
 | ``eval_mask.npy`` | uint8 (N, h, w) pixels the evaluation label is defined on |
 | ``meta.json`` | reference kind, target kind, settings, frame count |
+
+Reference kinds: ``multiview`` (the paper's D*), ``temporal`` (the 5-frame filter it argues against) and
+``truth`` (the simulator's clean depth used as D*: a labelled pre-training option for simulated corpora
+only, never for a user's recording).
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from glareguard.services.reliability.resize import resize_bilinear, resize_neare
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
-ReferenceKind = Literal["multiview", "temporal"]
+ReferenceKind = Literal["multiview", "temporal", "truth"]
 TargetKind = Literal["soft", "binary"]
 CACHE_VERSION = 1
 
@@ -114,8 +119,18 @@ def build_cache(
     tgt = np.zeros((n, height, width), dtype=np.float32)
     wgt = np.zeros((n, height, width), dtype=np.uint8)
     depth_list = list(depth)
+    if reference == "truth" and seq.depth_gt_m is None:
+        raise InputError(
+            f"sequence {seq.name}: reference 'truth' needs clean depth (depth_gt/), which only simulated "
+            "recordings have; use the multi-view reference"
+        )
     for i in range(n):
-        if reference == "multiview":
+        if reference == "truth":
+            # simulator pre-training only: the clean depth names the glass pane itself, which the
+            # multi-view vote cannot (every view sees through it alike); see docs/model.md
+            assert seq.depth_gt_m is not None
+            ref = resize_nearest(seq.depth_gt_m[i], height, width).astype(np.float32)
+        elif reference == "multiview":
             ref = multiview_reference(depth_list, seq.poses, i, small_k, mv)
         else:
             ref = temporal_reference(

@@ -71,7 +71,7 @@ class TrainSettings(BaseModel):
     max_val_frames: int = Field(default=200, ge=1)
     in_channels: int = Field(default=5, ge=4, le=5)
     target: Literal["soft", "binary"] = "soft"
-    reference: Literal["multiview", "temporal"] = "multiview"
+    reference: Literal["multiview", "temporal", "truth"] = "multiview"
     multiview: MultiViewSettings = MultiViewSettings()
     seed: int = 0
     threads: int = Field(default=2, ge=1)

@@ -49,3 +49,22 @@ def test_bad_sequences(tmp_path: Path) -> None:
         build_cache(bad, tmp_path, height=48, width=64)
     with pytest.raises(RecordingError):
         open_cache(tmp_path / "missing")
+
+
+def test_truth_reference_labels_every_wrong_valid_pixel(tmp_path: Path) -> None:
+    # clean depth as D*: every spike pixel is labelled (the multi-view vote may leave some unlabelled)
+    seq = make_sequence("g", frames=6)
+    c = open_cache(build_cache(seq, tmp_path, height=48, width=64, reference="truth"))
+    assert c.meta["reference"] == "truth" and cache_is_current(tmp_path / "g", "truth", "soft")
+    corrupt = np.asarray(c.corrupt) > 0
+    spikes = corrupt & (np.asarray(c.depth) > 0)
+    assert spikes.sum() > 0
+    assert np.all(np.asarray(c.weight)[spikes] == 1)
+    assert np.mean(np.asarray(c.target)[spikes] < 0.5) > 0.99
+
+
+def test_truth_reference_needs_clean_depth(tmp_path: Path) -> None:
+    seq = make_sequence("h", frames=3)
+    no_gt = type(seq)(seq.name, seq.intrinsics, seq.depth_m, seq.poses, seq.rgb, None)
+    with pytest.raises(InputError, match="clean depth"):
+        build_cache(no_gt, tmp_path, height=48, width=64, reference="truth")

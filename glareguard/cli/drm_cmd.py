@@ -81,7 +81,9 @@ def train_cmd(
     ] = None,
     channels: Annotated[int | None, typer.Option(help="5 (RGB-D + delta depth) or 4 (RGB-D only)")] = None,
     target: Annotated[str | None, typer.Option(help="soft | binary")] = None,
-    reference: Annotated[str | None, typer.Option(help="multiview | temporal | truth (simulated corpora: clean depth as D*)")] = None,
+    reference: Annotated[
+        str | None, typer.Option(help="multiview | temporal | truth (simulated corpora: clean depth as D*)")
+    ] = None,
     seed: Annotated[int | None, typer.Option()] = None,
     threads: Annotated[int | None, typer.Option(help="torch CPU threads")] = None,
     resume: Annotated[bool, typer.Option(help="continue from OUT/last.pt")] = False,

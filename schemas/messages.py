@@ -332,6 +332,11 @@ class Costmap(_Message):
         rows, cols = self.occupancy.shape
         return (int(rows), int(cols))
 
+    @property
+    def reused_map(self) -> bool:
+        """Gated by another frame's reliability map (fusion's overload rule), not its own frame's."""
+        return self.reliability_seq is not None and self.reliability_seq != self.header.seq
+
 
 SlowdownReason = Literal["clear", "low_reliability", "ungated_frames", "reliability_stale"]
 ServiceState = Literal["starting", "ok", "degraded", "fallback", "error", "stopping"]

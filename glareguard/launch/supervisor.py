@@ -105,7 +105,7 @@ class Supervisor:
         self.costmaps_total = 0
         self.costmaps_ungated = 0
         self.costmaps_reused = 0  # gated by another frame's reliability map (fusion's overload rule)
-        # (arrival, end-to-end ms, gated) of each costmap of the last 10 s
+        # (arrival, end-to-end ms, gated, reused map) of each costmap of the last 10 s
         self._recent: deque[tuple[float, float, bool, bool]] = deque()
 
     # ---- lifecycle -------------------------------------------------------------------------------
@@ -314,10 +314,9 @@ class Supervisor:
                 self.last_costmap = cm
                 self.costmaps_total += 1
                 self.costmaps_ungated += 0 if cm.gated else 1
-                reused = cm.reliability_seq is not None and cm.reliability_seq != cm.header.seq
-                self.costmaps_reused += reused
+                self.costmaps_reused += cm.reused_map
                 e2e_ms = (sample.received_ns - cm.header.stamp_ns) / 1e6
-                self._recent.append((time.monotonic(), e2e_ms, cm.gated, reused))
+                self._recent.append((time.monotonic(), e2e_ms, cm.gated, cm.reused_map))
         cutoff = time.monotonic() - 10.0
         while self._recent and self._recent[0][0] < cutoff:
             self._recent.popleft()
@@ -342,14 +341,15 @@ class Supervisor:
 
     def gated_share(self, window_s: float = 10.0) -> float | None:
         """Share of the costmaps of the last ``window_s`` fused with the reliability gate."""
-        cutoff = time.monotonic() - window_s
-        recent = [g for t, _, g, _ in self._recent if t >= cutoff]
-        return None if not recent else sum(recent) / len(recent)
+        return self._recent_share(2, window_s)
 
     def reused_share(self, window_s: float = 10.0) -> float | None:
         """Share of the costmaps of the last ``window_s`` gated by another frame's reliability map."""
+        return self._recent_share(3, window_s)
+
+    def _recent_share(self, flag: int, window_s: float) -> float | None:
         cutoff = time.monotonic() - window_s
-        recent = [r for t, _, _, r in self._recent if t >= cutoff]
+        recent = [entry[flag] for entry in self._recent if entry[0] >= cutoff]
         return None if not recent else sum(recent) / len(recent)
 
     def exit_reason(self, name: str, code: int) -> str:

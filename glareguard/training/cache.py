@@ -119,29 +119,37 @@ def build_cache(
     tgt = np.zeros((n, height, width), dtype=np.float32)
     wgt = np.zeros((n, height, width), dtype=np.uint8)
     depth_list = list(depth)
-    if reference == "truth" and seq.depth_gt_m is None:
+    gts = seq.depth_gt_m
+    if reference == "truth" and gts is None:
         raise InputError(
             f"sequence {seq.name}: reference 'truth' needs clean depth (depth_gt/), which only simulated "
             "recordings have; use the multi-view reference"
         )
+    # evaluation labels from the clean depth, when the recording has it (and D* from it for 'truth')
+    corrupt = defined = None
+    if gts is not None:
+        corrupt = np.zeros((n, height, width), dtype=np.uint8)
+        defined = np.zeros((n, height, width), dtype=np.uint8)
+    tf = temporal or TemporalSettings(past_frames=4, future_frames=4)
     for i in range(n):
+        gt = None if gts is None else resize_nearest(gts[i], height, width).astype(np.float32)
         if reference == "truth":
             # simulator pre-training only: the clean depth names the glass pane itself, which the
             # multi-view vote cannot (every view sees through it alike); see docs/model.md
-            assert seq.depth_gt_m is not None
-            ref = resize_nearest(seq.depth_gt_m[i], height, width).astype(np.float32)
+            assert gt is not None
+            ref = gt
         elif reference == "multiview":
             ref = multiview_reference(depth_list, seq.poses, i, small_k, mv)
         else:
-            ref = temporal_reference(
-                depth_list, i, temporal or TemporalSettings(past_frames=4, future_frames=4)
-            )
+            ref = temporal_reference(depth_list, i, tf)
         tgt[i] = soft_target(depth[i], ref, sig) if target == "soft" else binary_target(depth[i], ref, sig)
         wgt[i] = target_weight(depth[i], ref).astype(np.uint8)
         # a measurement below the floor is impossible geometry: unreliable even without a reference
         impossible = below_floor(depth[i], seq.poses[i], small_k, mv)
         tgt[i][impossible] = 0.0
         wgt[i][impossible] = 1
+        if gt is not None and corrupt is not None and defined is not None:
+            corrupt[i], defined[i] = corrupted_label(depth[i], gt)
         if progress is not None:
             progress(1)
     out = out_dir / seq.name
@@ -150,12 +158,7 @@ def build_cache(
     np.save(out / "depth.npy", depth)
     np.save(out / "target.npy", tgt)
     np.save(out / "weight.npy", wgt)
-    if seq.depth_gt_m is not None:
-        corrupt = np.zeros((n, height, width), dtype=np.uint8)
-        defined = np.zeros((n, height, width), dtype=np.uint8)
-        for i, gt in enumerate(seq.depth_gt_m):
-            c, m = corrupted_label(depth[i], resize_nearest(gt, height, width).astype(np.float32))
-            corrupt[i], defined[i] = c, m
+    if corrupt is not None and defined is not None:
         np.save(out / "corrupt.npy", corrupt)
         np.save(out / "eval_mask.npy", defined)
     meta = {

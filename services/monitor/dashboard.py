@@ -1,7 +1,8 @@
 """The live dashboard page (static HTML fed by ``/events``): the robot's state and every reason for it
-in a banner (red while degraded, saying why), the method in use, the gated share of the gate window (and how many by a reused map),
-the effective slow-down beside fusion's own trigger, the costmap (robot, legend, scale bar, UNGATED
-marking), the reliability overlay, the services and an end-to-end latency chart.
+in a banner (red while degraded, saying why), the method in use, the gated share of the gate window
+(and how many by a reused map), the effective slow-down beside fusion's own trigger, the costmap
+(robot, legend, scale bar, UNGATED marking), the reliability overlay, the services and an end-to-end
+latency chart.
 
 A page that stops receiving events says so (the banner turns to "no data") instead of showing the last
 state it saw. Text from the services (problems, details) is inserted as text, never as HTML.

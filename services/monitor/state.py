@@ -123,8 +123,9 @@ class MonitorState:
             self.latency.add(stage, ms, t)
         with self._lock:
             self._costmap, self._costmap_mono = cm, t
-            reused = cm.reliability_seq is not None and cm.reliability_seq != cm.header.seq
-            self._gates.append(_Gate(t, cm.gated, cm.method, cm.camera_id, reused, cm.reliability_offset_ms))
+            self._gates.append(
+                _Gate(t, cm.gated, cm.method, cm.camera_id, cm.reused_map, cm.reliability_offset_ms)
+            )
             self._camera_mono[cm.camera_id] = t
             while self._gates and self._gates[0].mono <= t - self.settings.gate_window_s:
                 self._gates.popleft()

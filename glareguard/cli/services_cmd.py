@@ -231,6 +231,22 @@ def _watch(sup: Any, stop: dict[str, bool], duration: float | None, t0: float, r
     return "stopped" if stop["now"] else "duration reached"
 
 
+def _without_own_map(counters: dict[str, Any]) -> str:
+    """Fusion's frames without their own map, split by what became of them: the heartbeat counts
+    them all, including the ones fused with no map at all and the ones never fused, so the bare total
+    is not the number of costmaps gated by a reused map."""
+    total = counters.get("frames_without_reliability", "?")
+    parts = [
+        f"{counters.get(key, '?')} {label}"
+        for key, label in (
+            ("frames_reused_map", "gated by a reused map"),
+            ("frames_ungated", "fused ungated"),
+            ("frames_not_fused", "not fused"),
+        )
+    ]
+    return f"{total} frames ({', '.join(parts)}; last heartbeat)"
+
+
 def _summary(sup: Any, ended: str, took_s: float, run_s: float) -> None:
     total, ungated, reused = sup.costmaps_total, sup.costmaps_ungated, sup.costmaps_reused
     share = "none"
@@ -244,7 +260,8 @@ def _summary(sup: Any, ended: str, took_s: float, run_s: float) -> None:
     frames = "?" if src is None else src[0].counters.get("frames_out", "?")
     rel, fus = sup.heartbeats.get("reliability"), sup.heartbeats.get("fusion")
     skipped = "?" if rel is None else rel[0].counters.get("frames_skipped", "?")
-    without = "?" if fus is None else fus[0].counters.get("frames_without_reliability", "?")
+    fus_counters: dict[str, Any] = {} if fus is None else fus[0].counters
+    without = _without_own_map(fus_counters) if fus is not None else "?"
     if ended.startswith(("duration reached", "stopped")):
         # the source was still running: its count is from its last heartbeat (one every 0.5 s), so
         # it lags the costmaps counted up to the end and is not a count of the same frames
@@ -253,7 +270,7 @@ def _summary(sup: Any, ended: str, took_s: float, run_s: float) -> None:
     else:
         lead = f"{ended}; {frames} frames published, {total} costmaps received ({share}, {ungated} ungated, {rate}); "
     console.print(
-        lead + f"reliability skipped {skipped} frames; fusion fused {without} without their own map",
+        lead + f"reliability skipped {skipped} frames; fusion had no own map for {without}",
         soft_wrap=True,
     )
     console.print(f"stopped after {took_s:.1f} s")

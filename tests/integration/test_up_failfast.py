@@ -174,7 +174,10 @@ def test_replay_processes_every_frame_and_ends(tmp_path: Path, model_path: Path)
         "0 by a reused one, 0 ungated,"
     ) in flat, out[-2000:]
     # every frame got its own map: none skipped by the reliability service, none without one in fusion
-    assert "reliability skipped 0 frames; fusion fused 0 without their own map" in flat, out[-2000:]
+    assert (
+        "reliability skipped 0 frames; fusion had no own map for 0 frames (0 gated by a reused map, "
+        "0 fused ungated, 0 not fused; last heartbeat)"
+    ) in flat, out[-2000:]
 
 
 @pytest.mark.slow

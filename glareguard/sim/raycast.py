@@ -17,10 +17,12 @@ import numpy.typing as npt
 from numba import njit
 
 from glareguard.sim import materials as M
+from glareguard.sim.shading import hash01
 
 TILE = 16
 _EPS = 1e-6
 _INF = 1e30
+PANE_CELL_M = 0.6  # lattice of the pane field: mirroring patches are ~1-2 m across on a pane
 
 
 @dataclass
@@ -30,7 +32,12 @@ class RayHits:
     ``depth_gt`` float32: z-depth of the first surface, glass included (0 = nothing within range);
     ``depth_opaque`` float32: z-depth of the first opaque surface (what IR sees through glass);
     ``depth_mirror`` float32: z-depth of the mirror image seen in the first surface if it is glossy
-    (glossy floors and glass; else 0); ``material`` int16 of the first surface and ``opaque_material``;
+    (glossy floors: the reflected path to the room's bounds; glass: the reflected path to the first
+    object, floor, ceiling or wall it meets, so a pane's mirror images are the room's objects at fixed
+    world positions behind it; else 0); ``pane_field`` float32: for glass pixels a smooth value-noise
+    field in [0, 1] anchored to the world point where the ray meets the pane (lattice
+    ``PANE_CELL_M``), which fixes *where* a pane mirrors, independent of the viewpoint (0 elsewhere);
+    ``material`` int16 of the first surface and ``opaque_material``;
     ``point`` float32 (H, W, 3) world point of the opaque hit; ``normal`` float32 (H, W, 3) its normal;
     ``glass_normal`` float32 (H, W, 3) normal of the glass pane (zero where none); ``ray`` float32
     (H, W, 3) unit world direction of the pixel ray.
@@ -39,6 +46,7 @@ class RayHits:
     depth_gt: npt.NDArray[np.float32]
     depth_opaque: npt.NDArray[np.float32]
     depth_mirror: npt.NDArray[np.float32]
+    pane_field: npt.NDArray[np.float32]
     material: npt.NDArray[np.int16]
     opaque_material: npt.NDArray[np.int16]
     point: npt.NDArray[np.float32]
@@ -52,6 +60,7 @@ class RayHits:
             depth_gt=np.zeros((height, width), np.float32),
             depth_opaque=np.zeros((height, width), np.float32),
             depth_mirror=np.zeros((height, width), np.float32),
+            pane_field=np.zeros((height, width), np.float32),
             material=np.zeros((height, width), np.int16),
             opaque_material=np.zeros((height, width), np.int16),
             point=np.zeros((height, width, 3), np.float32),
@@ -212,6 +221,57 @@ def _exit_room(px: float, py: float, pz: float, rx: float, ry: float, rz: float,
     return max(t, 0.0)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _trace_reflected(
+    px: float,
+    py: float,
+    pz: float,
+    rx: float,
+    ry: float,
+    rz: float,
+    boxes: np.ndarray,
+    cyls: np.ndarray,
+    ceil_z: float,
+    room: np.ndarray,
+) -> float:
+    """Distance along a unit direction from a point on a pane to the first opaque surface it meets.
+
+    Every box and cylinder is tested (a reflected ray leaves the tiles of the camera's view), then the
+    floor and the ceiling; the room's bounds cap it. Other panes are not reflected again.
+    """
+    best = _exit_room(px, py, pz, rx, ry, rz, room)
+    if rz < -1e-12:
+        best = min(best, -pz / rz)
+    elif rz > 1e-12:
+        best = min(best, (ceil_z - pz) / rz)
+    for k in range(boxes.shape[0]):
+        t, _f = _hit_box(px, py, pz, rx, ry, rz, boxes, k)
+        best = min(best, t)
+    for k in range(cyls.shape[0]):
+        t, _f = _hit_cyl(px, py, pz, rx, ry, rz, cyls, k)
+        best = min(best, t)
+    return best
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _pane_field(px: float, py: float, pz: float, seed: int) -> float:
+    """Trilinear value noise of the world point (lattice ``PANE_CELL_M``), in [0, 1]."""
+    fx, fy, fz = px / PANE_CELL_M, py / PANE_CELL_M, pz / PANE_CELL_M
+    ix, iy, iz = int(np.floor(fx)), int(np.floor(fy)), int(np.floor(fz))
+    ax, ay, az = fx - ix, fy - iy, fz - iz
+    # smoothstep weights: no visible lattice creases in the patches' outlines
+    ax, ay, az = ax * ax * (3 - 2 * ax), ay * ay * (3 - 2 * ay), az * az * (3 - 2 * az)
+    acc = 0.0
+    for dx in range(2):
+        wx = ax if dx else 1.0 - ax
+        for dy in range(2):
+            wy = ay if dy else 1.0 - ay
+            for dz in range(2):
+                wz = az if dz else 1.0 - az
+                acc += wx * wy * wz * hash01(ix + dx + 7919 * (iz + dz), iy + dy, seed * 131 + 17)
+    return acc
+
+
 @njit(cache=True, error_model="numpy")
 def cast(
     o: np.ndarray,
@@ -235,12 +295,14 @@ def cast(
     depth_gt: np.ndarray,
     depth_opaque: np.ndarray,
     depth_mirror: np.ndarray,
+    pane_field: np.ndarray,
     material: np.ndarray,
     opaque_material: np.ndarray,
     point: np.ndarray,
     normal: np.ndarray,
     glass_normal: np.ndarray,
     ray: np.ndarray,
+    field_seed: int,
 ) -> None:
     """Fill the output buffers (see ``RayHits``) for camera position ``o`` and rotation ``rot``."""
     start, idx = _bin_tiles(o, rot, fx, fy, cx, cy, width, height, boxes, cyls, glass)
@@ -303,6 +365,7 @@ def cast(
                 depth_gt[v, u] = 0.0
                 depth_opaque[v, u] = 0.0
                 depth_mirror[v, u] = 0.0
+                pane_field[v, u] = 0.0
                 material[v, u] = -1
                 opaque_material[v, u] = -1
                 continue
@@ -326,12 +389,17 @@ def cast(
                 glass_normal[v, u, 0], glass_normal[v, u, 1], glass_normal[v, u, 2] = gx, gy, gz
                 dot = rdx * gx + rdy * gy + rdz * gz
                 px, py, pz = ox + gbest * dx, oy + gbest * dy, oz + gbest * dz
-                s2 = _exit_room(px, py, pz, rdx - 2 * dot * gx, rdy - 2 * dot * gy, rdz - 2 * dot * gz, room)
+                s2 = _trace_reflected(
+                    px, py, pz, rdx - 2 * dot * gx, rdy - 2 * dot * gy, rdz - 2 * dot * gz,
+                    boxes, cyls, ceil_z, room,
+                )  # fmt: skip
                 depth_mirror[v, u] = gbest + s2 / dn
+                pane_field[v, u] = _pane_field(px, py, pz, field_seed)
             else:
                 depth_gt[v, u] = best
                 material[v, u] = bmat
                 glass_normal[v, u, 0], glass_normal[v, u, 1], glass_normal[v, u, 2] = 0.0, 0.0, 0.0
+                pane_field[v, u] = 0.0
                 if glossy[bmat] > 0.5:
                     dot = rdx * nx + rdy * ny + rdz * nz
                     s2 = _exit_room(

@@ -163,12 +163,14 @@ class Simulator:
             hits.depth_gt,
             hits.depth_opaque,
             hits.depth_mirror,
+            hits.pane_field,
             hits.material,
             hits.opaque_material,
             hits.point,
             hits.normal,
             hits.glass_normal,
             hits.ray,
+            int(sc.seed),
         )
         lights = sc.lights
         if len(lights) > _MAX_LIGHTS:
@@ -202,6 +204,7 @@ class Simulator:
             hits.depth_gt,
             hits.depth_opaque,
             hits.depth_mirror,
+            hits.pane_field,
             hits.material,
             hits.opaque_material,
             hits.normal,

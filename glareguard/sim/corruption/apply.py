@@ -36,6 +36,7 @@ ARTIFACT_NAMES: tuple[str, ...] = (
     "blob_hole",
     "spike",
     "out_of_range",
+    "glass_mirror",
 )
 
 
@@ -44,6 +45,7 @@ def corrupt(
     depth_gt: np.ndarray,
     depth_opaque: np.ndarray,
     depth_mirror: np.ndarray,
+    pane_field: np.ndarray,
     material: np.ndarray,
     opaque_material: np.ndarray,
     normal: np.ndarray,
@@ -110,17 +112,26 @@ def corrupt(
                     params[P.P_GLASS_SEE],
                     params[P.P_GLASS_HOLE],
                     params[P.P_GLASS_REFL],
+                    pane_field[v, u],
+                    params[P.P_GLASS_MIRROR],
+                    params[P.P_GLASS_REACH],
                 )
                 if zs == 0.0:
                     c = 8
                 elif zs == depth_mirror[v, u] and zs != z:
-                    c = 7
+                    # a mirroring patch of the pane (world-fixed images) or a glint (moves with the view)
+                    in_patch = (
+                        pane_field[v, u] < params[P.P_GLASS_MIRROR] and zs - z <= params[P.P_GLASS_REACH]
+                    )
+                    c = 14 if in_patch else 7
                 elif zs != z:
                     c = 6
                 glossy = 0.0
             elif m == M.WINDOW:
                 # A window is glass to the outdoors: the pattern leaves (no return) or the sky saturates it.
-                zs = glass_return(z, 0.0, 0.0, 0.0, a, b, params[P.P_GLASS_SEE], params[P.P_GLASS_HOLE], 1e30)
+                zs = glass_return(
+                    z, 0.0, 0.0, 0.0, a, b, params[P.P_GLASS_SEE], params[P.P_GLASS_HOLE], 1e30, 1.0, 0.0, 0.0
+                )
                 if zs == 0.0:
                     c = 9 if params[P.P_SUN_HOLE] < 1e3 and sun_on > 0.0 else 8
             if c == 0 and zs == z:

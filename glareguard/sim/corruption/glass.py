@@ -6,6 +6,14 @@ is). Grazing views and bright glints show a reflection instead: the matched dept
 reflected path (a mirror image behind the pane). Smudges, decals and frosting make the pane return its
 own depth. Which of these applies is decided by a smooth image-space field (``lf``), so the regions are
 coherent and drift with the viewpoint.
+
+Where a pane has a dark or distant space behind it, its reflection outshines what lies behind and the
+matcher locks onto the mirror image of the room in front of it (the reflected path to the first object
+it meets), as long as that object is near enough for the projector's reflected dots to outshine the
+scene behind (``reach``: the mirror image at most this much deeper than the pane, in z-depth). Those
+patches are fixed on the pane (``pane``, a world-anchored field, below ``mirror``), so
+their mirror images are the room's objects at fixed world positions behind the glass, seen alike from
+every viewpoint: phantoms a multi-view check confirms instead of removing.
 """
 
 from __future__ import annotations
@@ -24,9 +32,13 @@ def glass_return(
     see: float,
     hole: float,
     refl_t: float,
+    pane: float,
+    mirror: float,
+    reach: float,
 ) -> float:
     """Depth the D435 reports for a pixel whose first surface is glass (0 = hole)."""
-    if spec * (0.4 + 1.2 * lf2) > refl_t and z_mirror > 0.0:
+    glint = spec * (0.4 + 1.2 * lf2) > refl_t
+    if z_mirror > 0.0 and (glint or (pane < mirror and z_mirror - z_pane <= reach)):
         return z_mirror
     if lf < see:
         return z_behind

@@ -35,8 +35,10 @@ GLARE_LEVELS: tuple[str, ...] = ("L0", "L1", "L2")
     P_SPIKE_EXP,
     P_GLOSSY_GAIN,
     P_MAX_OFFSET,
+    P_GLASS_MIRROR,
+    P_GLASS_REACH,
     N_PARAMS,
-) = range(18)
+) = range(20)
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,8 @@ class GlareProfile:
     glass_see: float = 0.05
     glass_hole: float = 0.05
     glass_refl_t: float = 9.0
+    glass_mirror: float = 0.0  # pane-field threshold: the share of pane area that mirrors the room
+    glass_mirror_reach_m: float = 2.5  # mirror images at most this much deeper than the pane
     # Sunlight (sunlight.py).
     sun_hole_t: float = 9.0
     speckle_p: float = 0.0
@@ -85,6 +89,7 @@ class GlareProfile:
         a[P_SPIKE_EXP] = self.spike_exponent
         a[P_GLOSSY_GAIN] = self.glossy_gain
         a[P_MAX_OFFSET] = self.max_offset_px
+        a[P_GLASS_MIRROR], a[P_GLASS_REACH] = self.glass_mirror, self.glass_mirror_reach_m
         return a
 
 
@@ -157,6 +162,7 @@ _BASE: dict[str, GlareProfile] = {
         glass_see=0.05,
         glass_hole=0.35,
         glass_refl_t=4.0,
+        glass_mirror=0.3,
         sun_hole_t=0.25,
         speckle_p=0.3,
         sun_sigma=6.0,

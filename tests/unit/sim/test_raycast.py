@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -38,8 +40,8 @@ def _room(glass: bool, cylinder: bool) -> Scene:
     )
 
 
-def _cast(sc: Scene, pitch_deg: float = 0.0) -> RayHits:
-    t = camera_pose(1.0, 2.0, 0.0, 0.3, pitch_deg)
+def _cast(sc: Scene, pitch_deg: float = 0.0, x_m: float = 1.0) -> RayHits:
+    t = camera_pose(x_m, 2.0, 0.0, 0.3, pitch_deg)
     hits = RayHits.empty(H, W)
     room = np.array([0, 0, 0, 4, 4, 3], np.float64)
     cast(
@@ -64,12 +66,14 @@ def _cast(sc: Scene, pitch_deg: float = 0.0) -> RayHits:
         hits.depth_gt,
         hits.depth_opaque,
         hits.depth_mirror,
+        hits.pane_field,
         hits.material,
         hits.opaque_material,
         hits.point,
         hits.normal,
         hits.glass_normal,
         hits.ray,
+        7,
     )
     return hits
 
@@ -97,6 +101,33 @@ def test_glass_in_front_of_wall() -> None:
     assert abs(hits.glass_normal[15, 20, 0]) == pytest.approx(1.0)
     # Mirror in the pane: 1.5 m to the pane (x = 2.5), then 2.5 m back to the x = 0 wall.
     assert hits.depth_mirror[15, 20] == pytest.approx(4.0, abs=1e-4)
+
+
+def test_pane_mirrors_the_objects_in_front_of_it() -> None:
+    sc = _room(True, False)
+    # A carton behind the camera (x 0.3-0.6): the pane's reflected ray meets its face at x = 0.6 before
+    # the wall at x = 0, so the mirror image is the carton, 1.5 + 1.9 m down the pixel's ray.
+    sc = dataclasses.replace(
+        sc,
+        boxes=np.vstack([sc.boxes, [[0.3, 1.5, 0.0, 0.6, 2.5, 1.0]]]),
+        box_material=np.append(sc.box_material, M.CARTON).astype(np.int32),
+    )
+    hits = _cast(sc)
+    assert hits.depth_mirror[15, 20] == pytest.approx(3.4, abs=1e-4)
+    # A ray that reflects up over the carton (it is 1 m high) still meets the wall.
+    assert hits.depth_mirror[0, 20] > hits.depth_mirror[15, 20]
+
+
+def test_pane_field_is_fixed_on_the_pane_not_in_the_image() -> None:
+    near, far = _cast(_room(True, False), x_m=1.0), _cast(_room(True, False), x_m=1.5)
+    glass = near.material == M.GLASS
+    assert glass.any() and np.all(near.pane_field[~glass] == 0.0)
+    assert np.all((near.pane_field[glass] >= 0.0) & (near.pane_field[glass] <= 1.0))
+    assert np.ptp(near.pane_field[glass]) > 0.05  # a field, not a constant
+    # The centre pixel meets the pane at the same world point (2.5, 2.0, 0.3) from both positions.
+    assert near.pane_field[15, 20] == pytest.approx(far.pane_field[15, 20], abs=1e-6)
+    # Another pixel meets another pane point from the nearer position, and so another value.
+    assert near.pane_field[5, 5] != pytest.approx(far.pane_field[5, 5], abs=1e-6)
 
 
 def test_cylinder_hit() -> None:

@@ -260,8 +260,7 @@ def _summary(sup: Any, ended: str, took_s: float, run_s: float) -> None:
     frames = "?" if src is None else src[0].counters.get("frames_out", "?")
     rel, fus = sup.heartbeats.get("reliability"), sup.heartbeats.get("fusion")
     skipped = "?" if rel is None else rel[0].counters.get("frames_skipped", "?")
-    fus_counters: dict[str, Any] = {} if fus is None else fus[0].counters
-    without = _without_own_map(fus_counters) if fus is not None else "?"
+    without = "?" if fus is None else _without_own_map(fus[0].counters)
     if ended.startswith(("duration reached", "stopped")):
         # the source was still running: its count is from its last heartbeat (one every 0.5 s), so
         # it lags the costmaps counted up to the end and is not a count of the same frames

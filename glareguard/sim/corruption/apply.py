@@ -13,7 +13,7 @@ from numba import njit
 
 from glareguard.sim import materials as M
 from glareguard.sim.corruption import profile as P
-from glareguard.sim.corruption.glass import glass_return
+from glareguard.sim.corruption.glass import glass_return, in_mirror_patch
 from glareguard.sim.corruption.holes import edge_hole, grazing_hole, weak_return_hole
 from glareguard.sim.corruption.multipath import FB_NATIVE_PX_M, spike_offset
 from glareguard.sim.corruption.noise import stereo_depth
@@ -120,8 +120,8 @@ def corrupt(
                     c = 8
                 elif zs == depth_mirror[v, u] and zs != z:
                     # a mirroring patch of the pane (world-fixed images) or a glint (moves with the view)
-                    in_patch = (
-                        pane_field[v, u] < params[P.P_GLASS_MIRROR] and zs - z <= params[P.P_GLASS_REACH]
+                    in_patch = in_mirror_patch(
+                        z, zs, pane_field[v, u], params[P.P_GLASS_MIRROR], params[P.P_GLASS_REACH]
                     )
                     c = 14 if in_patch else 7
                 elif zs != z:

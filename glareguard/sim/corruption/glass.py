@@ -22,6 +22,12 @@ from numba import njit
 
 
 @njit(cache=True, fastmath=True, inline="always")
+def in_mirror_patch(z_pane: float, z_mirror: float, pane: float, mirror: float, reach: float) -> bool:
+    """A pane pixel inside a mirror patch whose mirror image is within reach."""
+    return pane < mirror and z_mirror - z_pane <= reach
+
+
+@njit(cache=True, fastmath=True, inline="always")
 def glass_return(
     z_pane: float,
     z_behind: float,
@@ -38,7 +44,7 @@ def glass_return(
 ) -> float:
     """Depth the D435 reports for a pixel whose first surface is glass (0 = hole)."""
     glint = spec * (0.4 + 1.2 * lf2) > refl_t
-    if z_mirror > 0.0 and (glint or (pane < mirror and z_mirror - z_pane <= reach)):
+    if z_mirror > 0.0 and (glint or in_mirror_patch(z_pane, z_mirror, pane, mirror, reach)):
         return z_mirror
     if lf < see:
         return z_behind

@@ -26,6 +26,7 @@ SCHEMA_VERSION = 1
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
 # frames and maps carry a camera id (glareguard.camera.CAMERA_ID_PATTERN); seq counts per camera
 DEFAULT_CAMERA_ID = "front"
+MAX_COVERS_FRAMES = 8  # a map older than a few frame periods gates the wrong pixels (fusion reuse bounds)
 # Every service that heartbeats on the wire (glareguard.launch.registry declares how each one runs).
 SERVICE_NAMES = ("source", "reliability", "fusion", "monitor", "compactor", "ros")
 
@@ -212,6 +213,14 @@ class ReliabilityMap(_Message):
     skipped_frames: int = Field(
         default=0, ge=0, description="frames skipped so far because the service was behind"
     )
+    covers_frames: int = Field(
+        default=1,
+        ge=1,
+        le=MAX_COVERS_FRAMES,
+        description="this map is its camera's map for frames header.seq .. header.seq + covers_frames - 1: "
+        "the service computes no map for the next covers_frames - 1 frames (its frame_stride), so a "
+        "consumer need not wait for them and may reuse this one within its own bounds",
+    )
 
     @model_validator(mode="after")
     def _shapes(self) -> ReliabilityMap:
@@ -228,6 +237,7 @@ class ReliabilityMap(_Message):
         bits: Literal[8, 16] = 8,
         skipped_frames: int = 0,
         camera_id: str = DEFAULT_CAMERA_ID,
+        covers_frames: int = 1,
     ) -> ReliabilityMap:
         """Quantise float reliability in [0, 1] (clipped, NaN -> 0, rounded half up) to uint8 or uint16."""
         top = 255.0 if bits == 8 else 65535.0
@@ -243,6 +253,7 @@ class ReliabilityMap(_Message):
             model_id=model_id,
             tau_r=tau_r,
             skipped_frames=skipped_frames,
+            covers_frames=covers_frames,
         )
 
     def to_float(self) -> npt.NDArray[np.float32]:

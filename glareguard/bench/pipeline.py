@@ -42,7 +42,8 @@ DEFINITIONS = {
     "costmaps_ungated": "costmaps fused without the reliability gate (gated: false)",
     "gated_share": "gated costmaps / costmaps received",
     "own_map_share": "costmaps gated by their own frame's reliability map / costmaps received (the rest "
-    "of the gated ones reused another frame's map: fusion's overload rule)",
+    "of the gated ones reused another frame's map: fusion's overload rule, or the map covering them "
+    "when the reliability service runs with frame_stride > 1)",
     "cpu_share": "process CPU seconds (user+system, all threads) / window wall seconds; 1.0 = one core",
     "sustained": "dropped + ungated costmaps <= 1 %, no fallback costmaps, source achieved "
     ">= 97 % of the target rate",

@@ -244,7 +244,10 @@ def _without_own_map(counters: dict[str, Any]) -> str:
             ("frames_not_fused", "not fused"),
         )
     ]
-    return f"{total} frames ({', '.join(parts)}; last heartbeat)"
+    covered = counters.get("frames_covered", 0)
+    # by design, not a shortfall: the reliability service's frame_stride leaves those frames mapless
+    by_stride = f", and {covered} gated by the map covering them (frame_stride)" if covered else ""
+    return f"{total} frames ({', '.join(parts)}; last heartbeat){by_stride}"
 
 
 def _summary(sup: Any, ended: str, took_s: float, run_s: float) -> None:

@@ -35,6 +35,12 @@ costmap, ``CostmapEngine.add_camera``); the costmap names the camera whose frame
 Frames released together from several cameras are fused in capture order. Fallback is judged over
 all cameras' maps together.
 
+A reliability service with ``frame_stride`` k > 1 computes one map per k frames of a camera and says
+so on it (``covers_frames``); the pairing releases the frames in between at once (``covered``) and
+each is gated by the covering map under the same reuse bounds, whatever ``overload`` says (counted as
+``frames_covered``; its costmap says ``reused_map``). Out of the bounds (the robot turned fast) such a
+frame goes to the ``overload`` policy like any frame without a map (``frames_covered_beyond_reuse``).
+
 ``pairing: lossless`` (replays) makes a frame wait for its map until fallback instead of a deadline.
 The engine's kernels are compiled before the first heartbeat says ``ok`` (``warmup``).
 """
@@ -72,6 +78,7 @@ F32 = npt.NDArray[np.float32]
 FALLBACK_METHOD = "validity_gating"
 # Why a frame was fused without its reliability map -> the counter that counts it.
 WITHOUT_RELIABILITY: dict[Reason, str] = {
+    "covered": "frames_covered_beyond_reuse",
     "skipped": "frames_reliability_skipped",
     "late": "frames_reliability_late",
     "fallback": "fallback_frames",
@@ -215,6 +222,7 @@ class FusionNode:
             "costmaps_out",
             "frames_without_reliability",
             "frames_reused_map",
+            "frames_covered",
             "frames_not_fused",
             "frames_ungated",
             *WITHOUT_RELIABILITY.values(),
@@ -309,7 +317,7 @@ class FusionNode:
             released = stream.released_poses.get(rm.header.seq)
             if released is not None:  # its frame already went: the map can still serve the next ones
                 stream.reuse.keep(rm, *released)
-            stream.pairing.add_map(rm.header.seq, rm)
+            stream.pairing.add_map(rm.header.seq, rm, rm.covers_frames)
 
     # ---- the loop --------------------------------------------------------------------------------
     def step(self, timeout_s: float = 0.05) -> int:
@@ -394,6 +402,12 @@ class FusionNode:
         if rm is not None:
             stream.reuse.keep(rm, frame.T_world_camera, frame.header.stamp_ns)
             return self._fuse(frame, rm, arrived, received_ns, gated=True)
+        if reason == "covered":
+            # by design, not overload: the covering map gates it whatever ``overload`` says
+            kept = stream.reuse.find(frame.T_world_camera, frame.header.stamp_ns)
+            if kept is not None:
+                self.base.count("frames_covered")
+                return self._fuse(frame, kept, arrived, received_ns, gated=True, reused=True)
         self.base.count("frames_without_reliability")
         self.base.count(WITHOUT_RELIABILITY.get(reason, "fallback_frames"))
         if reason == "reset":

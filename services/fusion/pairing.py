@@ -8,6 +8,9 @@ released
 - ``joined``: with its map, as soon as both are here;
 - ``skipped``: without a map, as soon as a map for a *later* frame has arrived (the service serves in
   sequence order, so it moved past this frame);
+- ``covered``: without a map, at once, when a map of an earlier frame says it covers this one too
+  (``covers``: the reliability service computes one map per ``frame_stride`` frames and none for the
+  frames in between, so waiting for theirs would only add latency; the caller reuses the covering map);
 - ``late``: without a map, once it has waited ``deadline``: ``wait_periods`` x the source's frame
   period (the median interval of recent capture stamps) or, when ``latency_factor`` > 0, that factor x
   the longest of the recent joins' waits (the reliability stage's own latency: under CPU load it
@@ -36,8 +39,8 @@ from typing import Generic, Literal, TypeVar
 F = TypeVar("F")
 M = TypeVar("M")
 
-Reason = Literal["joined", "skipped", "late", "fallback", "overflow", "reset"]
-REASONS: tuple[Reason, ...] = ("joined", "skipped", "late", "fallback", "overflow", "reset")
+Reason = Literal["joined", "covered", "skipped", "late", "fallback", "overflow", "reset"]
+REASONS: tuple[Reason, ...] = ("joined", "covered", "skipped", "late", "fallback", "overflow", "reset")
 COUNTERS = (
     "frames_duplicate",
     "maps_duplicate",
@@ -91,6 +94,7 @@ class FramePairing(Generic[F, M]):
         self._maps: dict[int, M] = {}
         self._released: int | None = None  # seq of the newest released frame of this stream
         self._newest_map: int | None = None  # newest map seq seen in this stream
+        self._covered_until: int | None = None  # newest seq that a map said it covers
         self._joined: deque[int] = deque(maxlen=4 * max_pending)  # recently joined seqs
         self._last_stamp_ns: int | None = None
         self._periods: deque[float] = deque(maxlen=period_window)
@@ -112,7 +116,14 @@ class FramePairing(Generic[F, M]):
             self._last_stamp_ns = stamp_ns
         self._frames[seq] = _Pending(frame, arrived)
 
-    def add_map(self, seq: int, rmap: M) -> None:
+    def add_map(self, seq: int, rmap: M, covers: int = 1) -> None:
+        """A map for frame ``seq`` that also covers the ``covers - 1`` frames after it (no maps of theirs)."""
+        if covers < 1:
+            raise ValueError("covers must be at least 1")
+        if covers > 1:
+            # even a late map tells which frames not to wait for
+            last = seq + covers - 1
+            self._covered_until = last if self._covered_until is None else max(self._covered_until, last)
         if seq in self._maps or seq in self._joined:
             self.counters["maps_duplicate"] += 1
             return
@@ -135,6 +146,7 @@ class FramePairing(Generic[F, M]):
         self._maps.clear()
         self._released = None
         self._newest_map = None
+        self._covered_until = None
         self._joined.clear()
         self._last_stamp_ns = None
         self._periods.clear()
@@ -187,6 +199,8 @@ class FramePairing(Generic[F, M]):
                 reason = "joined"
             elif not wait_for_maps:
                 reason = "fallback"
+            elif self._covered_until is not None and seq <= self._covered_until:
+                reason = "covered"
             elif self._newest_map is not None and self._newest_map > seq:
                 reason = "skipped"
             elif now - p.arrived >= deadline:

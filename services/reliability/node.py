@@ -4,6 +4,13 @@ The frame subscription holds ``frame_buffer`` samples, one by default (newest wi
 falls behind the source, the service always serves the newest frame and counts the ones it skipped (by
 sequence gaps), so it never works through a queue of stale frames. A replay in lossless flow sets it to
 its flow window, so every frame is served in order.
+
+With ``frame_stride`` k > 1 the service computes a map for a camera's frame only when it is at least k
+frames after that camera's last computed one, and says so on the map (``covers_frames`` = k): the
+frames in between get no map of their own, and fusion, told not to wait for them, gates them with this
+one within its reuse bounds. Skipping is a promise kept by construction: the next computed seq is at
+least seq + k. Covered frames still update the previous depth, so the temporal input stays
+|D_t - D_t-1| of consecutive frames, as in training.
 """
 
 from __future__ import annotations
@@ -78,7 +85,8 @@ class ReliabilityNode:
         # per camera of the rig: each camera's seq counts on its own and its temporal term is its own
         self._prev_depth: dict[str, WireDepth] = {}
         self._last_seq: dict[str, int] = {}
-        for name in ("frames_in", "frames_served", "frames_skipped"):
+        self._last_computed: dict[str, int] = {}
+        for name in ("frames_in", "frames_served", "frames_skipped", "frames_covered"):
             self.base.counters[name] = 0
         self.base.state = "ok"
         self.base.heartbeat(force=True)
@@ -100,9 +108,16 @@ class ReliabilityNode:
             self.base.count("frames_skipped", seq - last - 1)
         elif last is not None and seq <= last:
             self._prev_depth.pop(cam, None)  # the source restarted or looped: no temporal term across it
+            self._last_computed.pop(cam, None)
         self._last_seq[cam] = seq
-        t0 = time.perf_counter()
         depth = frame.depth  # as the wire carries it: the estimator reads uint16 units directly
+        stride = self.settings.frame_stride
+        computed = self._last_computed.get(cam)
+        if computed is not None and seq < computed + stride:
+            self._prev_depth[cam] = depth
+            self.base.count("frames_covered")
+            return False
+        t0 = time.perf_counter()
         prev = self._prev_depth.get(cam) if self.settings.use_temporal else None
         if prev is not None and (prev.shape != depth.shape or prev.dtype != depth.dtype):
             prev = None
@@ -114,6 +129,7 @@ class ReliabilityNode:
             return False
         infer_ms = (time.perf_counter() - t0) * 1e3
         self._prev_depth[cam] = depth
+        self._last_computed[cam] = seq
         queue_ms = max(0.0, (sample.received_ns - frame.header.stamp_ns) / 1e6)
         header = frame.header.with_timings(reliability__transport=queue_ms, reliability__infer=infer_ms)
         msg = ReliabilityMap(
@@ -123,6 +139,7 @@ class ReliabilityNode:
             model_id=self.estimator.model_id,
             tau_r=self.estimator.tau_r,
             skipped_frames=self.base.counters["frames_skipped"],
+            covers_frames=stride,
         )
         self._pub.put(codec.encode(msg, self.settings.max_message_bytes))
         self.base.count("frames_served")

@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from glareguard.bus.settings import BusSettings
 from glareguard.schemas.codec import DEFAULT_MAX_BYTES
-from glareguard.schemas.messages import ROBOT_ID_PATTERN
+from glareguard.schemas.messages import MAX_COVERS_FRAMES, ROBOT_ID_PATTERN
 
 
 class ReliabilityServiceSettings(BaseModel):
@@ -60,6 +60,15 @@ class ReliabilityServiceSettings(BaseModel):
         le=64,
         description="frames held while one is inferred: 1 = always serve the newest (live); a replay in "
         "lossless flow sets its flow window, so no frame is overwritten",
+    )
+    frame_stride: int = Field(
+        default=1,
+        ge=1,
+        le=MAX_COVERS_FRAMES,
+        description="compute a map for one frame in every frame_stride of each camera; each map says it "
+        "covers the frames up to the next one (covers_frames), and fusion gates those with it within its "
+        "reuse bounds (docs/services.md). 1: a map per frame. The accuracy cost of 2 and 3 is in "
+        "docs/bench/reliability-stride.md",
     )
     warmup: bool = Field(default=True, description="run the model on a blank frame before the first one")
     heartbeat_period_s: float = Field(default=0.5, gt=0)

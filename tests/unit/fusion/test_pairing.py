@@ -48,6 +48,42 @@ def test_skipped_frames_go_without_reliability_as_soon_as_a_later_map_arrives() 
     assert p.released["skipped"] == 2
 
 
+def test_frames_a_map_covers_go_at_once_after_it_and_the_next_computed_one_waits() -> None:
+    p = pairing(max_wait_s=1.0)
+    for seq in (0, 1, 2):
+        frame(p, seq, 0.0)
+    assert p.release(0.0) == []  # 1 and 2 wait behind 0, whose map is not here yet
+    p.add_map(0, "m0", covers=3)  # frame_stride 3: no maps for 1 and 2
+    assert out(p.release(0.001)) == [(0, "m0", "joined"), (1, None, "covered"), (2, None, "covered")]
+    frame(p, 3, 0.1)
+    assert p.release(0.1) == []  # 3 is past the cover: its own map will come
+    p.add_map(3, "m3", covers=3)
+    assert out(p.release(0.11)) == [(3, "m3", "joined")]
+    assert p.released["covered"] == 2 and p.counters["maps_late"] == 0
+
+
+def test_a_late_covering_map_still_releases_the_frames_it_covers() -> None:
+    p = pairing(max_wait_s=0.2)
+    frame(p, 0, 0.0)
+    assert out(p.release(0.25)) == [(0, None, "late")]
+    frame(p, 1, 0.3)
+    p.add_map(0, "m0", covers=2)  # counted late, yet it says 1 has no map coming
+    assert out(p.release(0.3)) == [(1, None, "covered")]
+    assert p.counters["maps_late"] == 1
+
+
+def test_a_reset_forgets_the_cover_and_covers_must_be_positive() -> None:
+    p = pairing(max_wait_s=1.0)
+    frame(p, 10, 0.0)
+    p.add_map(10, "m10", covers=4)
+    p.release(0.0)
+    p.add_frame(0, "new0", 0.1)  # a new stream: 11..13 of the old one mean nothing to it
+    frame(p, 1, 0.1)
+    assert p.release(0.1) == []
+    with pytest.raises(ValueError, match="covers"):
+        p.add_map(1, "m1", covers=0)
+
+
 def test_late_map_frame_goes_at_its_deadline_and_the_map_is_counted_late() -> None:
     p = pairing(max_wait_s=0.15, wait_periods=2.0)
     frame(p, 0, 0.0)

@@ -28,13 +28,14 @@ def frame(seq: int, depth_m: float = 1.0, stamp_ns: int | None = None) -> RgbdFr
     )
 
 
-def rmap(seq: int, value: float = 0.8, stamp_ns: int = 1) -> ReliabilityMap:
+def rmap(seq: int, value: float = 0.8, stamp_ns: int = 1, covers: int = 1) -> ReliabilityMap:
     """The map of frame ``seq``; ``stamp_ns`` is that frame's capture time (the wire contract)."""
     return ReliabilityMap.quantise(
         Header(robot_id=RID, seq=seq, stamp_ns=stamp_ns, timings_ms={"reliability.infer": 2.0}),
         np.full(K.shape, value, np.float32),
         "fake",
         0.3,
+        covers_frames=covers,
     )
 
 
@@ -46,6 +47,7 @@ class FakeEstimator:
 
     def __init__(self) -> None:
         self.calls: list[tuple[bool, bool]] = []
+        self.prevs: list[Any] = []  # the previous depth it was given, per call
         self.set_up = False
 
     def setup(self) -> None:
@@ -55,6 +57,7 @@ class FakeEstimator:
         self, rgb: Any, depth: npt.NDArray[Any], depth_scale: float, prev: Any = None, bits: int = 8
     ) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint16]:
         self.calls.append((rgb is not None, prev is not None))
+        self.prevs.append(prev)
         top = 255 if bits == 8 else 65535
         return np.full(depth.shape, round(0.75 * top), np.uint8 if bits == 8 else np.uint16)
 

@@ -93,6 +93,30 @@ def test_overload_fuse_fuses_skipped_frames_ungated_and_counts_them() -> None:
     assert trig.ungated_share == pytest.approx(2 / 3)
 
 
+@pytest.mark.parametrize("overload", ["drop", "reuse", "fuse"])
+def test_covered_frames_are_gated_by_the_covering_map_at_once_within_the_reuse_bounds(overload: str) -> None:
+    rig = Rig(overload=overload, join_wait_s=5.0, join_wait_min_s=5.0)  # nothing may go by deadline
+    t0 = time.time_ns()
+    rig.frames.put(codec.encode(frame(1, stamp_ns=t0)))
+    rig.maps.put(codec.encode(rmap(1, 0.8, stamp_ns=t0, covers=3)))
+    rig.node.step(0.0)
+    # 2 and 3 are covered; 3 is 0.5 s after the map's frame (beyond reuse_max_age_s): overload policy
+    rig.frames.put(codec.encode(frame(2, stamp_ns=t0 + 33_000_000)))
+    rig.frames.put(codec.encode(frame(3, stamp_ns=t0 + 500_000_000)))
+    rig.node.step(0.0)
+    out = rig.out()
+    beyond = {"drop": [], "reuse": [], "fuse": [(3, "validity_gating", False, False)]}[overload]
+    assert [(c.header.seq, c.method, c.gated, c.reused_map) for c in out] == [
+        (1, "drm_rgf", True, False),
+        (2, "drm_rgf", True, True),
+        *beyond,
+    ]
+    assert out[1].reliability_seq == 1 and out[1].reliability_offset_ms == pytest.approx(33.0)
+    c = rig.node.base.counters
+    assert (c["frames_covered"], c["frames_covered_beyond_reuse"], c["frames_reused_map"]) == (1, 1, 0)
+    assert c["frames_without_reliability"] == 1  # only the one beyond the bounds
+
+
 def test_overload_drop_fuses_only_frames_with_their_map() -> None:
     rig = Rig(overload="drop")
     for seq in (1, 2, 3):

@@ -13,10 +13,11 @@ from glareguard.services.reliability.node_settings import ReliabilityServiceSett
 from tests.unit.services.fakes import RID, FakeEstimator, frame
 
 
-def rig() -> tuple[ReliabilityNode, FakeEstimator, MemoryTransport, object]:
+def rig(frame_stride: int = 1) -> tuple[ReliabilityNode, FakeEstimator, MemoryTransport, object]:
     hub = MemoryHub()
     est = FakeEstimator()
-    node = ReliabilityNode(ReliabilityServiceSettings(robot_id=RID, warmup=False), MemoryTransport(hub), est)
+    settings = ReliabilityServiceSettings(robot_id=RID, warmup=False, frame_stride=frame_stride)
+    node = ReliabilityNode(settings, MemoryTransport(hub), est)
     other = MemoryTransport(hub)
     out = other.subscribe(keys.reliability(RID), capacity=16)
     return node, est, other, out
@@ -47,6 +48,33 @@ def test_behind_it_serves_the_newest_and_counts_the_skipped() -> None:
     assert served == [0, 5]
     assert node.base.counters["frames_skipped"] == 4 and node.base.counters["frames_served"] == 2
     assert est.calls[-1] == (True, True)  # the temporal term uses the previous served frame
+
+
+def test_frame_stride_computes_one_map_per_stride_that_covers_the_frames_between() -> None:
+    node, est, bus, out = rig(frame_stride=3)
+    pub = bus.publisher(keys.rgbd(RID))
+    published = []
+    for seq in range(8):
+        pub.put(codec.encode(frame(seq, depth_m=1.0 + seq / 100)))
+        published.append(node.step(0.0))
+    maps = [codec.decode(s.payload, ReliabilityMap) for s in out.drain()]  # type: ignore[attr-defined]
+    assert [(m.header.seq, m.covers_frames) for m in maps] == [(0, 3), (3, 3), (6, 3)]
+    assert published == [True, False, False, True, False, False, True, False]
+    c = node.base.counters
+    assert (c["frames_served"], c["frames_covered"], c["frames_skipped"]) == (3, 5, 0)
+    # the temporal input of a computed frame is the frame just before it, not the last computed one
+    prev_m = [None if p is None else float(p.flat[0]) / 1000.0 for p in est.prevs]
+    assert prev_m == [None, 1.02, 1.05]
+
+
+def test_frame_stride_restarts_with_the_source() -> None:
+    node, _est, bus, out = rig(frame_stride=2)
+    pub = bus.publisher(keys.rgbd(RID))
+    for seq in (10, 11, 0, 1, 2):  # the source restarted at 0: its first frame gets a map
+        pub.put(codec.encode(frame(seq)))
+        node.step(0.0)
+    seqs = [codec.decode(s.payload, ReliabilityMap).header.seq for s in out.drain()]  # type: ignore[attr-defined]
+    assert seqs == [10, 0, 2]
 
 
 def test_bad_messages_are_counted_and_dropped() -> None:

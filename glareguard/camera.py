@@ -93,6 +93,68 @@ def check_pose(pose: npt.NDArray[np.floating], name: str = "T_world_camera", tol
         raise InputError(f"{name} last row must be [0, 0, 0, 1], got {arr[3].tolist()}")
 
 
+def backproject(
+    depth_m: npt.NDArray[np.float32] | npt.NDArray[np.float64],
+    intrinsics: Intrinsics,
+    valid: npt.NDArray[np.bool_] | None = None,
+    stride: int = 1,
+) -> npt.NDArray[np.float64]:
+    """Camera-frame points, float64 (3, N), of the measured pixels on a ``stride`` x ``stride`` lattice.
+
+    ``depth_m`` is (H, W) metres, float32 or float64, with (H, W) = ``intrinsics.shape`` and 0 = no
+    measurement. Pixel (u, v) = (column, row) on the lattice ``u, v = 0, stride, 2 stride, ...`` with
+    depth d becomes x = (u - cx) / fx * d, y = (v - cy) / fy * d, z = d: integer pixel indices (the
+    intrinsics' cx, cy are in the same index coordinates, no + 0.5), d widened to float64 first (exact),
+    evaluated in exactly that order. A pixel is used where d > 0 and, if given, ``valid`` (a (H, W) bool
+    mask: a range gate, a label) is True; points come in row-major pixel order. Raises ``InputError``
+    on any other shape or dtype, or ``stride < 1``.
+    """
+    if not isinstance(depth_m, np.ndarray):
+        raise InputError(f"depth_m must be a float32 or float64 numpy array, got {type(depth_m).__name__}")
+    if depth_m.dtype not in (np.float32, np.float64):
+        raise InputError(f"depth_m must be a float32 or float64 array, got {depth_m.dtype}")
+    if depth_m.shape != intrinsics.shape:
+        raise InputError(f"depth_m must have shape {intrinsics.shape}, got {depth_m.shape}")
+    if valid is not None and (
+        not isinstance(valid, np.ndarray) or valid.dtype != np.bool_ or valid.shape != depth_m.shape
+    ):
+        raise InputError(f"valid must be None or a bool array of shape {depth_m.shape}")
+    if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
+        raise InputError(f"stride must be an int >= 1, got {stride!r}")
+    d = depth_m[::stride, ::stride]
+    sel = d > 0
+    if valid is not None:
+        sel &= valid[::stride, ::stride]
+    v, u = np.nonzero(sel)
+    z = d[v, u].astype(np.float64)
+    if stride > 1:
+        v, u = v * stride, u * stride
+    points: npt.NDArray[np.float64] = np.stack(
+        [(u - intrinsics.cx) / intrinsics.fx * z, (v - intrinsics.cy) / intrinsics.fy * z, z]
+    )
+    return points
+
+
+def camera_to_world(
+    points_c: npt.NDArray[np.float64], T_world_camera: npt.NDArray[np.floating]
+) -> npt.NDArray[np.float64]:
+    """``R @ p + t`` of float64 points (3, N) under a 4x4 pose, as float64 (3, N).
+
+    Any rigid 4x4 works in place of ``T_world_camera`` (e.g. T_dst_src between two cameras). The pose's
+    rigidity is the caller's to check (``check_pose``): this runs per frame on poses already checked.
+    Raises ``InputError`` on a points array that is not float64 (3, N) or a pose that is not (4, 4).
+    """
+    if not isinstance(points_c, np.ndarray):
+        raise InputError(f"points_c must be a float64 numpy array (3, N), got {type(points_c).__name__}")
+    if points_c.dtype != np.float64 or points_c.ndim != 2 or points_c.shape[0] != 3:
+        raise InputError(f"points_c must be float64 of shape (3, N), got {points_c.dtype} {points_c.shape}")
+    t = np.asarray(T_world_camera, np.float64)
+    if t.shape != (4, 4):
+        raise InputError(f"T_world_camera must have shape (4, 4), got {t.shape}")
+    points_w: npt.NDArray[np.float64] = t[:3, :3] @ points_c + t[:3, 3:4]
+    return points_w
+
+
 def quat_to_matrix(q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """Rotation matrix of a quaternion (x, y, z, w), normalised first."""
     x, y, z, w = q / np.linalg.norm(q)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from glareguard.camera import Intrinsics, check_pose
+from glareguard.camera import Intrinsics, backproject, camera_to_world, check_pose
 from glareguard.errors import InputError
 
 RANGE_MIN_M = 0.17
@@ -289,18 +289,11 @@ def observed_cells(
     if stride < 1:
         raise InputError(f"stride must be >= 1, got {stride}")
     out = np.zeros(shape, bool)
-    sub = d[::stride, ::stride]
-    vv, uu = np.mgrid[0 : d.shape[0] : stride, 0 : d.shape[1] : stride]
-    ok = (sub >= RANGE_MIN_M) & (sub <= RANGE_MAX_M)
-    if not ok.any():
+    pc = backproject(d, intrinsics, (d >= RANGE_MIN_M) & (d <= RANGE_MAX_M), stride)
+    if pc.shape[1] == 0:
         return out
-    z = sub[ok]
-    pc = np.stack(
-        [(uu[ok] - intrinsics.cx) / intrinsics.fx * z, (vv[ok] - intrinsics.cy) / intrinsics.fy * z, z]
-    )
-    t = np.asarray(T_world_camera, np.float64)
-    pw = t[:3, :3] @ pc + t[:3, 3:4]
-    cam = t[:2, 3]
+    pw = camera_to_world(pc, T_world_camera)
+    cam = np.asarray(T_world_camera, np.float64)[:2, 3]
     vec = pw[:2] - cam[:, None]
     dist = np.hypot(vec[0], vec[1])
     scale = np.minimum(1.0, range_max_m / np.maximum(dist, 1e-9))

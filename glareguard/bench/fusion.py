@@ -33,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard.bench.host import host_facts
-from glareguard.camera import D435_848x480, Intrinsics
+from glareguard.camera import D435_848x480, Intrinsics, backproject
 from glareguard.errors import InputError
 from glareguard.services.fusion.engine import CostmapEngine
 from glareguard.services.fusion.settings import FusionSettings
@@ -120,13 +120,10 @@ def time_engine(
 
 def world_points(f: BenchFrame, intrinsics: Intrinsics, stride: int, max_range_m: float) -> F64:
     """float64 (N, 3) world points of the valid pixels on a ``stride`` x ``stride`` pixel lattice."""
-    k = intrinsics
-    d = f.depth_m[::stride, ::stride].astype(np.float64)
-    v, u = np.mgrid[0 : k.height : stride, 0 : k.width : stride]
-    ok = (d > 0.0) & (d <= max_range_m)
-    z = d[ok]
-    x = (u[ok] - k.cx) / k.fx * z
-    y = (v[ok] - k.cy) / k.fy * z
+    # the range gate compares in float64: against a Python float numpy would compare in float32
+    x, y, z = backproject(f.depth_m, intrinsics, f.depth_m.astype(np.float64) <= max_range_m, stride)
+    # The homogeneous 4x4 product, not camera_to_world: the two agree bit for bit only as far as the
+    # BLAS happens to sum in the same order, and these clouds are the octomap peer's input.
     pts = np.stack([x, y, z, np.ones_like(z)], axis=1) @ f.T_world_camera.T
     return np.ascontiguousarray(pts[:, :3])
 

@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field
 
-from glareguard.camera import Intrinsics, check_pose
+from glareguard.camera import Intrinsics, backproject, camera_to_world, check_pose
 from glareguard.errors import InputError
 from glareguard.reference.sigma import SigmaModel
 from glareguard.reference.targets import check_depth
@@ -73,12 +73,7 @@ def reproject(depth_src_m: F32, T_world_src: F64, T_world_dst: F64, intrinsics: 
     h, w = depth_src_m.shape
     if (h, w) != intrinsics.shape:
         raise InputError(f"depth shape {(h, w)} does not match intrinsics {intrinsics.shape}")
-    v, u = np.nonzero(depth_src_m > 0)
-    z = depth_src_m[v, u].astype(np.float64)
-    x = (u - intrinsics.cx) / intrinsics.fx * z
-    y = (v - intrinsics.cy) / intrinsics.fy * z
-    T = np.linalg.inv(T_world_dst) @ T_world_src
-    pts = T[:3, :3] @ np.stack([x, y, z]) + T[:3, 3:4]
+    pts = camera_to_world(backproject(depth_src_m, intrinsics), np.linalg.inv(T_world_dst) @ T_world_src)
     zd = pts[2]
     front = zd > 1e-6
     zd = zd[front]

@@ -8,7 +8,7 @@ import numpy as np
 import numpy.typing as npt
 
 from glareguard import metrics
-from glareguard.camera import D435_848x480, Intrinsics
+from glareguard.camera import D435_848x480, Intrinsics, backproject, camera_to_world
 from glareguard.extras import require
 from glareguard.sim.corruption import ARTIFACT_NAMES
 from glareguard.sim.scene import Scene
@@ -99,11 +99,7 @@ def _world_points(
     f: SimFrame, intrinsics: Intrinsics, mask: npt.NDArray[np.bool_]
 ) -> npt.NDArray[np.float64]:
     """World points (n, 3) of the measured depth at the pixels in ``mask``."""
-    v, u = np.nonzero(mask & (f.depth_m > 0))
-    d = f.depth_m[v, u].astype(np.float64)
-    cam = np.stack([(u - intrinsics.cx) / intrinsics.fx * d, (v - intrinsics.cy) / intrinsics.fy * d, d])
-    t = f.T_world_camera
-    return (t[:3, :3] @ cam + t[:3, 3:4]).T
+    return camera_to_world(backproject(f.depth_m, intrinsics, mask), f.T_world_camera).T
 
 
 def glass_mirror_views(

@@ -15,7 +15,7 @@ import numpy.typing as npt
 from scipy.ndimage import median_filter
 
 from glareguard import metrics
-from glareguard.camera import D435_848x480, Intrinsics
+from glareguard.camera import D435_848x480, Intrinsics, backproject
 from glareguard.sim.sequence import simulate_sequence
 
 TARGETS: dict[str, dict[str, float]] = {
@@ -58,12 +58,12 @@ def world_z(
     depth_m: npt.NDArray[np.float32], T: npt.NDArray[np.float64], k: Intrinsics
 ) -> npt.NDArray[np.float64]:
     """World height of every pixel's back-projected point (NaN where depth is 0)."""
-    h, w = depth_m.shape
-    v, u = np.mgrid[0:h, 0:w]
-    d = depth_m.astype(np.float64)
-    xc, yc = (u - k.cx) / k.fx * d, (v - k.cy) / k.fy * d
-    z = T[2, 0] * xc + T[2, 1] * yc + T[2, 2] * d + T[2, 3]
-    return np.where(d > 0, z, np.nan)
+    xc, yc, d = backproject(depth_m, k)
+    out = np.full(depth_m.shape, np.nan)
+    # The height row term by term, not camera_to_world: BLAS's 3x3 product rounds about one height in
+    # ten differently from this sum, which would move pixels across the floor and band thresholds.
+    out[depth_m > 0] = T[2, 0] * xc + T[2, 1] * yc + T[2, 2] * d + T[2, 3]
+    return out
 
 
 def run_stats(

@@ -79,6 +79,76 @@ def register(app: typer.Typer, bench_app: typer.Typer) -> None:
         write_out_text(out, json.dumps(result, indent=2) + "\n")
         console.print(f"wrote {out}")
 
+    @bench_app.command("reliability-stride")
+    def bench_reliability_stride(
+        out: Path = typer.Option(..., "--out", help="Write the JSON results here."),
+        frames: int = typer.Option(150, "--frames", min=2, help="Frames (848x480, 30 FPS) per sequence."),
+        strides: str = typer.Option(
+            "1,2,3", "--strides", help="Comma-separated frame_stride values, 1 first."
+        ),
+        scenes: str = typer.Option("corridor,glass,window", "--scenes", help="Comma-separated scenes."),
+        seeds: str = typer.Option("0,1", "--seeds", help="Comma-separated scene seeds."),
+        model: str = typer.Option("drm_net", "--model", help="Shipped model: drm_net or drm_net_fast."),
+    ) -> None:
+        """The reliability service's frame_stride: accuracy of gating with an earlier frame's map."""
+        from glareguard.errors import InputError
+
+        check_out_file(out)
+        try:
+            values = [int(v) for v in strides.split(",") if v.strip()]
+            seed_values = [int(v) for v in seeds.split(",") if v.strip()]
+        except ValueError as exc:
+            raise InputError(f"--strides and --seeds must be comma-separated integers: {exc}") from exc
+        if model not in ("drm_net", "drm_net_fast"):
+            raise InputError(f"--model must be drm_net or drm_net_fast, got {model!r}")
+        os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+        from rich.console import Console
+        from rich.table import Table
+
+        from glareguard.bench.stride import run_stride_accuracy_bench
+
+        console = Console()
+        with _stage_progress(console) as progress:
+            result = run_stride_accuracy_bench(
+                values,
+                [v.strip() for v in scenes.split(",") if v.strip()],
+                seed_values,
+                frames,
+                model,
+                progress=progress,
+            )
+        table = Table(title=f"frame_stride, {result['input']}")
+        cols = (
+            "stride",
+            "DRM frames",
+            "not fused",
+            "AUPRC (stride 1)",
+            "F1 (stride 1)",
+            "FOR",
+            "FSR",
+            "recall",
+            "occ. lost",
+            "added",
+        )
+        for col in cols:
+            table.add_column(col, justify="right")
+        for k, r in result["strides"].items():
+            table.add_row(
+                k,
+                f"{100 * r['drm_share_of_frames']:.0f} %",
+                str(r["frames_not_fused"]),
+                f"{r['auprc']:.3f} ({r['auprc_stride_1_same_frames']:.3f})",
+                f"{r['best_f1']:.3f} ({r['best_f1_stride_1_same_frames']:.3f})",
+                f"{r['FOR_mean']:.3f}",
+                f"{r['FSR_mean']:.3f}",
+                f"{r['obstacle_recall_mean']:.3f}",
+                f"{r['occupied_lost']:,}",
+                f"{r['occupied_added']:,}",
+            )
+        console.print(table)
+        write_out_text(out, json.dumps(result, indent=2) + "\n")
+        console.print(f"wrote {out}")
+
     @bench_app.command("fusion-stride")
     def bench_fusion_stride(
         out: Path = typer.Option(..., "--out", help="Write the JSON results here."),

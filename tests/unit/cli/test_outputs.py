@@ -18,6 +18,7 @@ FILE_OUT_COMMANDS = [
     ["bench", "sim", "--frames", "1"],
     ["bench", "fusion", "--frames", "2", "--octomap-frames", "1"],
     ["bench", "fusion-stride", "--frames", "2"],
+    ["bench", "reliability-stride", "--frames", "2"],
     ["bench", "reliability", "--runs", "1"],
     ["reference-stress", "--artifacts", "1"],
     ["export", "{tmp}/missing.pt"],

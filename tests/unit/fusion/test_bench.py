@@ -111,3 +111,44 @@ def test_stride_bench_needs_stride_1_first(strides: tuple[int, ...]) -> None:
 
     with pytest.raises(InputError, match="start with 1"):
         run_stride_bench(n_frames=2, strides=strides)
+
+
+def test_covering_frame_is_the_last_computed_one() -> None:
+    from glareguard.bench.stride import covering_frame
+    from glareguard.errors import InputError
+
+    assert [covering_frame(t, 3) for t in range(7)] == [0, 0, 0, 3, 3, 3, 6]
+    assert [covering_frame(t, 1) for t in range(3)] == [0, 1, 2]
+    for t, s in ((-1, 2), (0, 0)):
+        with pytest.raises(InputError):
+            covering_frame(t, s)
+
+
+def test_reliability_stride_bench_pairs_every_stride_with_stride_1_on_the_same_frames() -> None:
+    from glareguard.bench.stride import run_stride_accuracy_bench
+
+    res = run_stride_accuracy_bench(strides=(1, 2), scenes=("corridor",), seeds=(0,), n_frames=4)
+    one, two = res["strides"]["1"], res["strides"]["2"]
+    assert one["auprc"] == one["auprc_stride_1_same_frames"] and one["occupied_lost"] == 0
+    assert one["drm_share_of_frames"] == 1.0 and two["drm_share_of_frames"] == 0.5
+    # frame 1 and 3 reuse the map of the frame before: 33 ms, well inside the reuse bounds
+    assert two["frames_not_fused"] == 0 and two["auprc_stride_1_same_frames"] == one["auprc"]
+    assert 0.0 < two["auprc"] <= 1.0 and res["sequences"][0]["frames"] == 4
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"strides": (2, 1)}, "start with 1"),
+        ({"scenes": ("moon",)}, "unknown scene"),
+        ({"n_frames": 1}, "n_frames"),
+    ],
+)
+def test_reliability_stride_bench_refuses_bad_input_before_rendering(
+    kw: dict[str, object], match: str
+) -> None:
+    from glareguard.bench.stride import run_stride_accuracy_bench
+    from glareguard.errors import InputError
+
+    with pytest.raises(InputError, match=match):
+        run_stride_accuracy_bench(**kw)  # type: ignore[arg-type]

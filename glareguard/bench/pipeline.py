@@ -275,6 +275,7 @@ def run_pipeline_bench(
     report: dict[str, Any] = {
         "host": host_facts(),
         "definitions": DEFINITIONS,
+        "overrides": dict(overrides or {}),
         "goals": {"p50_ms": 20.0, "p99_ms": 33.0, "dropped_at_30fps": 0, "sustained_fps": 60.0},
     }
     console.print(f"bench pipeline: router {router}, logs in ", end="")
@@ -395,6 +396,7 @@ def run_cameras_bench(
             "busy": "quiet, then one `while True: pass` process (one core of the host)",
             "prerender_frames": prerender_frames,
         },
+        "overrides": dict(overrides or {}),  # the --set values: which configuration was measured
         "goals": {"gated_of_frames": 0.99, "dropped": 0, "p99_ms": 50.0, "one_camera_cpu_total": 0.15},
         "runs": [],
     }

@@ -169,6 +169,7 @@ def run_stride_accuracy_bench(
                 "FSR": sc["FSR"],
                 "obstacle_recall": sc["obstacle_recall"],
                 "cells_state_differs": int(np.count_nonzero(state != ref_state)),
+                "occupied": int(np.count_nonzero(state == 1)),
                 "occupied_lost": int(np.count_nonzero((ref_state == 1) & (state != 1))),
                 "occupied_added": int(np.count_nonzero((state == 1) & (ref_state != 1))),
             }
@@ -190,6 +191,7 @@ def run_stride_accuracy_bench(
             "FOR_mean": float(np.mean([r["FOR"] for r in seqs])),
             "FSR_mean": float(np.mean([r["FSR"] for r in seqs])),
             "obstacle_recall_mean": float(np.mean([r["obstacle_recall"] for r in seqs])),
+            "occupied": int(sum(r["occupied"] for r in seqs)),
             "occupied_lost": int(sum(r["occupied_lost"] for r in seqs)),
             "occupied_added": int(sum(r["occupied_added"] for r in seqs)),
             "cells_state_differs": int(sum(r["cells_state_differs"] for r in seqs)),

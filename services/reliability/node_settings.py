@@ -67,8 +67,8 @@ class ReliabilityServiceSettings(BaseModel):
         le=MAX_COVERS_FRAMES,
         description="compute a map for one frame in every frame_stride of each camera; each map says it "
         "covers the frames up to the next one (covers_frames), and fusion gates those with it within its "
-        "reuse bounds (docs/services.md). 1: a map per frame. The accuracy cost of 2 and 3 is in "
-        "docs/bench/reliability-stride.md",
+        "reuse bounds (docs/services.md). 1: a map per frame. What 2 and 3 cost in accuracy: "
+        "glareguard bench reliability-stride (docs/bench/reliability-stride.json)",
     )
     warmup: bool = Field(default=True, description="run the model on a blank frame before the first one")
     heartbeat_period_s: float = Field(default=0.5, gt=0)

@@ -392,7 +392,10 @@ class Supervisor:
             state = hb.state if age < 3 * hb.period_s + 1.0 else "silent"
             extra = ""
             if name == "reliability":
-                extra = f" served {hb.counters.get('frames_served', 0)} skipped {hb.counters.get('frames_skipped', 0)}"
+                c = hb.counters
+                extra = f" served {c.get('frames_served', 0)} skipped {c.get('frames_skipped', 0)}"
+                if c.get("frames_covered"):  # frame_stride > 1: frames left to the covering map
+                    extra += f" covered {c['frames_covered']}"
             if name == "fusion":
                 extra = f" {hb.mode}"
             parts.append(f"{name}: {state}{extra}")

@@ -10,4 +10,4 @@ model_path: null     # an ONNX file of your own instead of `model`
 threads: 1           # ONNX Runtime threads; 0: one per core this process may use (at most 4); docs/design.md section 6
 bits: 8
 use_temporal: true
-frame_stride: 1      # a map for 1 frame in every N of each camera; fusion gates the others with it (docs/services.md)
+frame_stride: 1      # a map for 1 frame in every N of each camera (or auto: N from the measured map time); fusion gates the others with it (docs/services.md)

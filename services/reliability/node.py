@@ -9,8 +9,11 @@ With ``frame_stride`` k > 1 the service computes a map for a camera's frame only
 frames after that camera's last computed one, and says so on the map (``covers_frames`` = k): the
 frames in between get no map of their own, and fusion, told not to wait for them, gates them with this
 one within its reuse bounds. Skipping is a promise kept by construction: the next computed seq is at
-least seq + k. Covered frames still update the previous depth, so the temporal input stays
-|D_t - D_t-1| of consecutive frames, as in training.
+least seq + k, k being what the last map said (a stride that changes applies from the next map on).
+Covered frames still update the previous depth, so the temporal input stays |D_t - D_t-1| of
+consecutive frames, as in training. ``frame_stride: auto`` picks k after every map from the measured
+map time and the frame rate (``stride.StrideController``); the heartbeat's ``frame_stride`` counter
+says which k the last map announced.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from glareguard.errors import InputError
 from glareguard.schemas import codec, keys
 from glareguard.schemas.messages import ReliabilityMap, RgbdFrame
 from glareguard.services.reliability.node_settings import ReliabilityServiceSettings
+from glareguard.services.reliability.stride import StrideController
 
 F32 = npt.NDArray[np.float32]
 WireDepth = npt.NDArray[np.uint16] | npt.NDArray[np.float32]
@@ -86,8 +90,16 @@ class ReliabilityNode:
         self._prev_depth: dict[str, WireDepth] = {}
         self._last_seq: dict[str, int] = {}
         self._last_computed: dict[str, int] = {}
+        self._last_cover: dict[str, int] = {}  # covers_frames of each camera's last map: the promise kept
+        st = settings.frame_stride
+        self._auto = (
+            StrideController(settings.max_frame_stride, settings.stride_budget_cores)
+            if st == "auto"
+            else None
+        )
         for name in ("frames_in", "frames_served", "frames_skipped", "frames_covered"):
             self.base.counters[name] = 0
+        self.base.counters["frame_stride"] = 1 if st == "auto" else st
         self.base.state = "ok"
         self.base.heartbeat(force=True)
 
@@ -110,10 +122,11 @@ class ReliabilityNode:
             self._prev_depth.pop(cam, None)  # the source restarted or looped: no temporal term across it
             self._last_computed.pop(cam, None)
         self._last_seq[cam] = seq
+        if self._auto is not None:
+            self._auto.observe_frame(cam, frame.header.stamp_ns)
         depth = frame.depth  # as the wire carries it: the estimator reads uint16 units directly
-        stride = self.settings.frame_stride
         computed = self._last_computed.get(cam)
-        if computed is not None and seq < computed + stride:
+        if computed is not None and seq < computed + self._last_cover.get(cam, 1):
             self._prev_depth[cam] = depth
             self.base.count("frames_covered")
             return False
@@ -130,6 +143,10 @@ class ReliabilityNode:
         infer_ms = (time.perf_counter() - t0) * 1e3
         self._prev_depth[cam] = depth
         self._last_computed[cam] = seq
+        fixed = self.settings.frame_stride
+        stride = self._auto.observe_map(infer_ms / 1e3) if self._auto is not None else int(fixed)
+        self._last_cover[cam] = stride
+        self.base.counters["frame_stride"] = stride
         queue_ms = max(0.0, (sample.received_ns - frame.header.stamp_ns) / 1e6)
         header = frame.header.with_timings(reliability__transport=queue_ms, reliability__infer=infer_ms)
         msg = ReliabilityMap(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -61,14 +61,18 @@ class ReliabilityServiceSettings(BaseModel):
         description="frames held while one is inferred: 1 = always serve the newest (live); a replay in "
         "lossless flow sets its flow window, so no frame is overwritten",
     )
-    frame_stride: int = Field(
+    frame_stride: Annotated[int, Field(ge=1, le=MAX_COVERS_FRAMES)] | Literal["auto"] = Field(
         default=1,
-        ge=1,
-        le=MAX_COVERS_FRAMES,
         description="compute a map for one frame in every frame_stride of each camera; each map says it "
         "covers the frames up to the next one (covers_frames), and fusion gates those with it within its "
-        "reuse bounds (docs/services.md). 1: a map per frame. What 2 and 3 cost in accuracy: "
-        "glareguard bench reliability-stride (docs/bench/reliability-stride.json)",
+        "reuse bounds (docs/services.md). 1: a map per frame. auto: the smallest stride up to "
+        "max_frame_stride whose load (frames per second x measured map time / stride) fits "
+        "stride_budget_cores, so a loaded host announces covered frames instead of falling behind. What 2 "
+        "and 3 cost in accuracy: glareguard bench reliability-stride (docs/bench/reliability-stride.json)",
+    )
+    max_frame_stride: int = Field(default=3, ge=1, le=MAX_COVERS_FRAMES, description="the most auto may pick")
+    stride_budget_cores: float = Field(
+        default=0.6, gt=0, le=64, description="cores auto lets the reliability maps take"
     )
     warmup: bool = Field(default=True, description="run the model on a blank frame before the first one")
     heartbeat_period_s: float = Field(default=0.5, gt=0)

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import itertools
+import time
+from typing import Any
+
 import msgpack
 import numpy as np
+import pytest
 
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.schemas import codec, keys
@@ -13,10 +18,12 @@ from glareguard.services.reliability.node_settings import ReliabilityServiceSett
 from tests.unit.services.fakes import RID, FakeEstimator, frame
 
 
-def rig(frame_stride: int = 1) -> tuple[ReliabilityNode, FakeEstimator, MemoryTransport, object]:
+def rig(
+    frame_stride: int | str = 1, est: FakeEstimator | None = None, **kw: float
+) -> tuple[ReliabilityNode, FakeEstimator, MemoryTransport, object]:
     hub = MemoryHub()
-    est = FakeEstimator()
-    settings = ReliabilityServiceSettings(robot_id=RID, warmup=False, frame_stride=frame_stride)
+    est = est or FakeEstimator()
+    settings = ReliabilityServiceSettings(robot_id=RID, warmup=False, frame_stride=frame_stride, **kw)
     node = ReliabilityNode(settings, MemoryTransport(hub), est)
     other = MemoryTransport(hub)
     out = other.subscribe(keys.reliability(RID), capacity=16)
@@ -75,6 +82,28 @@ def test_frame_stride_restarts_with_the_source() -> None:
         node.step(0.0)
     seqs = [codec.decode(s.payload, ReliabilityMap).header.seq for s in out.drain()]  # type: ignore[attr-defined]
     assert seqs == [10, 0, 2]
+
+
+class SlowEstimator(FakeEstimator):
+    """Takes at least 10 ms per map: a lower bound that no host can undercut."""
+
+    def predict_wire(self, *args: Any, **kw: Any) -> Any:
+        time.sleep(0.010)
+        return super().predict_wire(*args, **kw)
+
+
+@pytest.mark.parametrize(("budget", "stride"), [(50.0, 1), (0.05, 3)])
+def test_auto_stride_follows_the_measured_map_time(budget: float, stride: int) -> None:
+    # 30 Hz stamps and >= 10 ms per map: >= 0.3 core at stride 1, so a 0.05 budget needs the cap (3)
+    node, _est, bus, out = rig("auto", SlowEstimator(), stride_budget_cores=budget, max_frame_stride=3)
+    pub = bus.publisher(keys.rgbd(RID))
+    for seq in range(12):
+        pub.put(codec.encode(frame(seq, stamp_ns=1 + seq * 33_333_333)))
+        node.step(0.0)
+    maps = [codec.decode(s.payload, ReliabilityMap) for s in out.drain()]  # type: ignore[attr-defined]
+    # the first map is timed before any stride is known; each later map keeps the previous one's promise
+    assert all(b.header.seq - a.header.seq == a.covers_frames for a, b in itertools.pairwise(maps))
+    assert maps[-1].covers_frames == stride and node.base.counters["frame_stride"] == stride
 
 
 def test_bad_messages_are_counted_and_dropped() -> None:

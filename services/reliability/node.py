@@ -123,7 +123,7 @@ class ReliabilityNode:
             self._last_computed.pop(cam, None)
         self._last_seq[cam] = seq
         if self._auto is not None:
-            self._auto.observe_frame(cam, frame.header.stamp_ns)
+            self._auto.observe_frame(cam, seq, frame.header.stamp_ns)
         depth = frame.depth  # as the wire carries it: the estimator reads uint16 units directly
         computed = self._last_computed.get(cam)
         if computed is not None and seq < computed + self._last_cover.get(cam, 1):

@@ -11,8 +11,9 @@ covered is fused at once with the covering map (within fusion's reuse bounds).
 Rule: the stride is the smallest s in 1..``max_stride`` whose load sum(rate_c) x t_map / s is at most
 ``budget_cores``. It goes up as soon as the load at the current stride exceeds the budget, and down only
 when the load at the lower stride stays within ``margin`` x budget, so it does not flap at the edge.
-``t_map`` is an exponential average of the measured map times; each camera's rate is the median of its
-recent capture-stamp intervals.
+``t_map`` is an exponential average of the measured map times; each camera's frame period is the median
+of its recent capture-stamp intervals divided by the seq steps between them, so frames the service never
+saw (overwritten while it was busy) still count toward the rate it must serve.
 """
 
 from __future__ import annotations
@@ -43,18 +44,19 @@ class StrideController:
         self.margin = margin
         self._window = window
         self._t_map_s: float | None = None
-        self._last_stamp: dict[str, int] = {}
+        self._last: dict[str, tuple[int, int]] = {}  # camera -> (seq, stamp_ns) of its newest frame
         self._intervals: dict[str, deque[float]] = {}
         self.stride = 1
 
-    def observe_frame(self, camera_id: str, stamp_ns: int) -> None:
-        """A frame of ``camera_id`` captured at ``stamp_ns`` (a stamp going back restarts that camera)."""
-        last = self._last_stamp.get(camera_id)
-        self._last_stamp[camera_id] = stamp_ns
-        if last is None or stamp_ns <= last:
+    def observe_frame(self, camera_id: str, seq: int, stamp_ns: int) -> None:
+        """Frame ``seq`` of ``camera_id`` captured at ``stamp_ns`` (seq or stamp going back: a restart)."""
+        last = self._last.get(camera_id)
+        self._last[camera_id] = (seq, stamp_ns)
+        if last is None or seq <= last[0] or stamp_ns <= last[1]:
             self._intervals.pop(camera_id, None)
             return
-        self._intervals.setdefault(camera_id, deque(maxlen=self._window)).append((stamp_ns - last) / 1e9)
+        period_s = (stamp_ns - last[1]) / 1e9 / (seq - last[0])
+        self._intervals.setdefault(camera_id, deque(maxlen=self._window)).append(period_s)
 
     def rate_hz(self) -> float:
         """Frames per second over all cameras (0 before two frames of any camera)."""

@@ -12,7 +12,7 @@ PERIOD_NS = 33_333_333  # 30 Hz
 def feed(c: StrideController, cameras: tuple[str, ...], frames: int = 5) -> None:
     for i in range(frames):
         for cam in cameras:
-            c.observe_frame(cam, i * PERIOD_NS)
+            c.observe_frame(cam, i, i * PERIOD_NS)
 
 
 def test_a_quiet_single_camera_stays_at_stride_one() -> None:
@@ -60,13 +60,27 @@ def test_the_map_time_is_averaged() -> None:
 def test_a_camera_whose_stamps_go_back_restarts_its_rate() -> None:
     c = StrideController(max_stride=3, budget_cores=0.6)
     feed(c, ("a",))
-    c.observe_frame("a", 0)  # the source restarted
+    c.observe_frame("a", 0, 0)  # the source restarted
     assert c.rate_hz() == 0.0 and c.load_cores(1) is None
+
+
+def test_frames_the_service_never_saw_still_count_toward_the_rate() -> None:
+    c = StrideController(max_stride=3, budget_cores=0.6)
+    for seq in (0, 3, 6, 9):  # it was busy: the ring kept every third frame
+        c.observe_frame("a", seq, seq * PERIOD_NS)
+    assert c.rate_hz() == pytest.approx(30.0)
 
 
 @pytest.mark.parametrize(
     "kw",
-    [{"max_stride": 0}, {"budget_cores": 0.0}, {"alpha": 0.0}, {"alpha": 1.5}, {"margin": 0.0}, {"window": 1}],
+    [
+        {"max_stride": 0},
+        {"budget_cores": 0.0},
+        {"alpha": 0.0},
+        {"alpha": 1.5},
+        {"margin": 0.0},
+        {"window": 1},
+    ],
 )
 def test_bad_settings_are_refused(kw: dict[str, float]) -> None:
     args: dict[str, float] = {"max_stride": 3, "budget_cores": 0.6, **kw}

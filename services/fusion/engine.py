@@ -312,18 +312,19 @@ class CostmapEngine:
             complete = complete_panes_numpy if self.backend == "numpy" else complete_panes
             fused_depth, fused_rel, self.last_pane_pixels = complete(depth, rel, pose, cam.panes)
         counts = cam.integrator.integrate(fused_depth, fused_rel, pose, cam.last_accepted_depth_m)
-        if self.last_pane_pixels:
-            # the degraded mode judges the frame as measured: completed panes stay unreliable there
-            sr = self.settings
-            counts = frame_counts(
-                *valid_and_low(depth, rel, sr.sensor.range_min_m, sr.sensor.range_max_m, sr.rgf.tau_r)
-            )
         costs = self._inflate()
         if ungated:
             ratio = 1.0
         elif self.settings.degraded.trigger == "path":
             ratio = path_gated_ratio(depth, rel, pose, k, self.settings, check=False)
         else:
+            if self.last_pane_pixels:
+                # the degraded mode judges the frame as measured: completed panes stay unreliable there
+                # (recounted only here: the path trigger reads the measured frame itself)
+                sr = self.settings
+                counts = frame_counts(
+                    *valid_and_low(depth, rel, sr.sensor.range_min_m, sr.sensor.range_max_m, sr.rgf.tau_r)
+                )
             ratio = self._degraded.ratio(
                 counts.n_low_valid, counts.n_valid, counts.n_low_all, counts.n_pixels
             )

@@ -231,6 +231,10 @@ class Supervisor:
             # a rig on a CPU: the paper's input could serve about one camera at 30 FPS here, the 224x128
             # one every frame of three (docs/services.md); a --set reliability:model=... still wins
             sets.append(f"model={RIG_MODEL}")
+        if name == "fusion" and o.cameras > 1:
+            # pane completion costs a rig more fusion CPU than a 2-core host has (docs/fusion.md: 3
+            # cameras 76 % gated with it, 98 % without); a --set fusion:fusion.panes.enabled=... still wins
+            sets.append("fusion.panes.enabled=false")
         sets += o.overrides.get(name, [])
         return sets
 

@@ -98,7 +98,9 @@ def test_up_cameras_sets_the_rig_and_one_reliability_slot_per_camera() -> None:
     assert "sim.rig_cameras=3" in sup.sets("source")
     assert "frame_buffer=3" in sup.sets("reliability")
     assert "model=drm_net_fast" in sup.sets("reliability")  # a rig runs the cheaper input
+    assert "fusion.panes.enabled=false" in sup.sets("fusion")  # and no pane completion
     single = Supervisor(UpOptions())
+    assert not any("panes" in s for s in single.sets("fusion"))
     assert not any("rig_cameras" in s for s in single.sets("source"))
     assert not any("frame_buffer" in s or s.startswith("model=") for s in single.sets("reliability"))
     # the user's --set comes after, so it wins

@@ -87,7 +87,7 @@ def run_stride_accuracy_bench(
     from glareguard.evaluation.scores import costmap_scores
     from glareguard.services.fusion.engine import CostmapEngine
     from glareguard.services.fusion.node_settings import FusionServiceSettings
-    from glareguard.services.fusion.reuse import pose_change
+    from glareguard.services.fusion.reuse import MapReuse
     from glareguard.services.fusion.settings import FusionSettings
     from glareguard.services.reliability.estimator import ReliabilityEstimator
     from glareguard.services.reliability.model_file import shipped_model_path
@@ -125,6 +125,8 @@ def run_stride_accuracy_bench(
         fs, centre = scene_fusion_settings(base, scene)
         oracle = CostmapEngine(fs, intr, "validity_gating")
         engines = {s: CostmapEngine(fs, intr, "drm_rgf", rule="rate") for s in strides}
+        # the fusion service's own reuse rule, one per stride as one per camera stream there
+        reuse = {s: MapReuse[int](*bounds) for s in strides}
         for t, f in enumerate(frames):
             corrupted, evaluable = metrics.corrupted_mask(f.depth_m, f.depth_gt_m)
             idx = np.flatnonzero(evaluable.ravel())
@@ -133,9 +135,9 @@ def run_stride_accuracy_bench(
             oracle.update(f.depth_gt_m, f.T_world_camera, None, robot_xy_m=centre)
             for s, eng in engines.items():
                 c = covering_frame(t, s)
-                dt_m, rot_deg = pose_change(frames[c].T_world_camera, f.T_world_camera)
-                age_s = (f.stamp_ns - frames[c].stamp_ns) / 1e9
-                usable = c == t or (age_s <= bounds[0] and dt_m <= bounds[1] and rot_deg <= bounds[2])
+                if c == t:
+                    reuse[s].keep(c, f.T_world_camera, f.stamp_ns)
+                usable = c == t or reuse[s].find(f.T_world_camera, f.stamp_ns) is not None
                 scores[s].append((1.0 - rel[c].ravel()[pick]).astype(np.float32))
                 used[s].append(usable)
                 if usable:

@@ -404,10 +404,9 @@ class FusionNode:
             return self._fuse(frame, rm, arrived, received_ns, gated=True)
         if reason == "covered":
             # by design, not overload: the covering map gates it whatever ``overload`` says
-            kept = stream.reuse.find(frame.T_world_camera, frame.header.stamp_ns)
-            if kept is not None:
-                self.base.count("frames_covered")
-                return self._fuse(frame, kept, arrived, received_ns, gated=True, reused=True)
+            fused = self._fuse_reused(stream, frame, arrived, received_ns, "frames_covered")
+            if fused is not None:
+                return fused
         self.base.count("frames_without_reliability")
         self.base.count(WITHOUT_RELIABILITY.get(reason, "fallback_frames"))
         if reason == "reset":
@@ -416,12 +415,21 @@ class FusionNode:
         if reason == "fallback" or self.settings.overload == "fuse":
             return self._fuse(frame, None, arrived, received_ns, gated=False)
         if self.settings.overload == "reuse":
-            kept = stream.reuse.find(frame.T_world_camera, frame.header.stamp_ns)
-            if kept is not None:
-                self.base.count("frames_reused_map")
-                return self._fuse(frame, kept, arrived, received_ns, gated=True, reused=True)
+            fused = self._fuse_reused(stream, frame, arrived, received_ns, "frames_reused_map")
+            if fused is not None:
+                return fused
         self.base.count("frames_not_fused")
         return 0
+
+    def _fuse_reused(
+        self, stream: CameraStream, frame: RgbdFrame, arrived: float, received_ns: int, counter: str
+    ) -> int | None:
+        """Fuse with the newest map within the reuse bounds, counted in ``counter``; None: none is."""
+        kept = stream.reuse.find(frame.T_world_camera, frame.header.stamp_ns)
+        if kept is None:
+            return None
+        self.base.count(counter)
+        return self._fuse(frame, kept, arrived, received_ns, gated=True, reused=True)
 
     def _fuse(
         self,

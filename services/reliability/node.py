@@ -89,8 +89,8 @@ class ReliabilityNode:
         # per camera of the rig: each camera's seq counts on its own and its temporal term is its own
         self._prev_depth: dict[str, WireDepth] = {}
         self._last_seq: dict[str, int] = {}
-        self._last_computed: dict[str, int] = {}
-        self._last_cover: dict[str, int] = {}  # covers_frames of each camera's last map: the promise kept
+        # per camera, the first seq its last map did not cover: the promise that map made
+        self._next_map_seq: dict[str, int] = {}
         st = settings.frame_stride
         self._auto = (
             StrideController(settings.max_frame_stride, settings.stride_budget_cores)
@@ -120,13 +120,12 @@ class ReliabilityNode:
             self.base.count("frames_skipped", seq - last - 1)
         elif last is not None and seq <= last:
             self._prev_depth.pop(cam, None)  # the source restarted or looped: no temporal term across it
-            self._last_computed.pop(cam, None)
+            self._next_map_seq.pop(cam, None)
         self._last_seq[cam] = seq
         if self._auto is not None:
             self._auto.observe_frame(cam, seq, frame.header.stamp_ns)
         depth = frame.depth  # as the wire carries it: the estimator reads uint16 units directly
-        computed = self._last_computed.get(cam)
-        if computed is not None and seq < computed + self._last_cover.get(cam, 1):
+        if seq < self._next_map_seq.get(cam, seq):
             self._prev_depth[cam] = depth
             self.base.count("frames_covered")
             return False
@@ -142,10 +141,9 @@ class ReliabilityNode:
             return False
         infer_ms = (time.perf_counter() - t0) * 1e3
         self._prev_depth[cam] = depth
-        self._last_computed[cam] = seq
         fixed = self.settings.frame_stride
         stride = self._auto.observe_map(infer_ms / 1e3) if self._auto is not None else int(fixed)
-        self._last_cover[cam] = stride
+        self._next_map_seq[cam] = seq + stride
         self.base.counters["frame_stride"] = stride
         queue_ms = max(0.0, (sample.received_ns - frame.header.stamp_ns) / 1e6)
         header = frame.header.with_timings(reliability__transport=queue_ms, reliability__infer=infer_ms)

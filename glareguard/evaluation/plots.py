@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from glareguard.evaluation import paper
 from glareguard.evaluation.plan import TABLE_V_METHODS
@@ -53,23 +55,53 @@ def fig3(table_v: dict[str, dict[str, Any]], path: Path) -> None:
 
 def fig4(base: dict[str, Any], drm: dict[str, Any], path: Path) -> None:
     """Final occupancy state of each method with the driven and the ideal trajectory, same start-goal pair."""
+    trajectory_panels(
+        [("Baseline TSDF", base), ("DRM+RGF", drm)],
+        path,
+        f"L2 glare, scene {base['scene']} seed {base['scene_seed']}: occupancy (red) after the trial; "
+        "black = true geometry",
+    )
+
+
+def _num(value: float | None, digits: int) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def trajectory_panels(
+    panels: Sequence[tuple[str, dict[str, Any]]],
+    path: Path,
+    title: str,
+    glass_boxes: npt.NDArray[np.float64] | None = None,
+) -> None:
+    """One panel per (label, trial record kept with ``keep_maps``): the final occupancy state, the true
+    geometry, the driven and the ideal-sensor trajectory and the goal, all cropped alike.
+
+    ``glass_boxes`` (n, 6) world boxes (x0, y0, z0, x1, y1, z1) are outlined in cyan (the scene's panes).
+    Panels stack in one column when the crop is wide (corridors), else they sit side by side, two per row.
+    """
     require("plots", what="the evaluation figures")
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Rectangle
 
-    # Crop to the trajectories plus 1.5 m, and stack the panels when the crop is wide (corridors).
-    pts = np.concatenate([np.asarray(r[k]) for r in (base, drm) for k in ("trajectory", "ideal_trajectory")])
+    if not panels:
+        raise ValueError("trajectory_panels needs at least one panel")
+    recs = [rec for _, rec in panels]
+    pts = np.concatenate([np.asarray(r[k]) for r in recs for k in ("trajectory", "ideal_trajectory")])
     x0, y0 = pts.min(axis=0) - 1.5
     x1, y1 = pts.max(axis=0) + 1.5
     wide = (x1 - x0) > 1.6 * (y1 - y0)
-    fig, axes = plt.subplots(
-        2 if wide else 1, 1 if wide else 2, figsize=(12, 7) if wide else (14, 6), constrained_layout=True
-    )
+    n = len(panels)
+    nrows, ncols = (n, 1) if wide else ((n + 1) // 2, min(n, 2))
+    size = (12, 3.5 * n) if wide else (7 * ncols, 6 * nrows)
+    fig, axes = plt.subplots(nrows, ncols, figsize=size, constrained_layout=True, squeeze=False)
     cmap = ListedColormap(["#d9d9d9", "#ffffff", "#d62728"])  # unknown, free, occupied
-    for ax, rec, title in ((axes[0], base, "Baseline TSDF"), (axes[1], drm, "DRM+RGF")):
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    for ax, (label, rec) in zip(axes.ravel(), panels, strict=False):
         state = np.asarray(rec["map_state"], np.int8)
         ref = np.asarray(rec["map_reference"], bool)
         res = float(rec["resolution_m"])
@@ -86,6 +118,8 @@ def fig4(base: dict[str, Any], drm: dict[str, Any], path: Path) -> None:
             colors="k",
             linewidths=0.6,
         )
+        for b in [] if glass_boxes is None else np.asarray(glass_boxes, np.float64):
+            ax.add_patch(Rectangle((b[0], b[1]), b[3] - b[0], b[4] - b[1], fill=False, ec="#17becf", lw=1.6))
         ideal = np.asarray(rec["ideal_trajectory"])
         traj = np.asarray(rec["trajectory"])
         ax.plot(ideal[:, 0], ideal[:, 1], "--", color="#2ca02c", lw=1.2, label="ideal-sensor path")
@@ -93,8 +127,8 @@ def fig4(base: dict[str, Any], drm: dict[str, Any], path: Path) -> None:
         ax.plot(traj[0, 0], traj[0, 1], "o", color="#1f77b4")
         ax.plot(*rec["goal"], "*", color="#ff7f0e", ms=14, label="goal")
         ax.set_title(
-            f"{title}: {rec['outcome']}, {rec['distance_m']:.1f} m driven, {rec['stops']} stops, "
-            f"FOR {rec['FOR']:.3f}",
+            f"{label}: {rec['outcome']}, {rec['distance_m']:.1f} m driven, {rec['stops']} stops, "
+            f"FOR {_num(rec.get('FOR'), 3)}, recall {_num(rec.get('obstacle_recall'), 2)}",
             fontsize=9,
         )
         ax.set_xlim(x0, x1)
@@ -103,8 +137,6 @@ def fig4(base: dict[str, Any], drm: dict[str, Any], path: Path) -> None:
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.legend(fontsize=7, loc="upper right")
-    fig.suptitle(
-        f"L2 glare, scene {base['scene']} seed {base['scene_seed']}: occupancy (red) after the trial; black = true geometry"
-    )
+    fig.suptitle(title)
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -24,16 +24,20 @@ import time
 import urllib.error
 import urllib.request
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Literal
 
+import yaml
+
 from glareguard.bus.settings import BusSettings
-from glareguard.errors import ServiceError
+from glareguard.errors import ConfigError, ServiceError
 from glareguard.launch.registry import SERVICES, START_ORDER
 from glareguard.launch.service import die_with_parent, load_service_settings
 from glareguard.schemas import codec, keys
 from glareguard.schemas.messages import Costmap, Heartbeat
+from glareguard.settings import read_mapping
 
 __all__ = ["START_ORDER", "StartupError", "Supervisor", "UpOptions", "default_config_dir"]
 READY_STATES = ("ok", "fallback", "degraded")
@@ -50,7 +54,37 @@ def default_config_dir() -> Path | None:
     return here if here.is_dir() else None
 
 
-RIG_MODEL = "drm_net_fast"  # the reliability model `up --cameras N` (N >= 2) runs
+RIG_PROFILE = "multicam.yaml"  # in the config folder: the settings `up --cameras N` (N >= 2) adds
+
+
+def rig_overrides(path: Path | None) -> dict[str, list[str]]:
+    """Per service, the ``key=value`` overrides of a rig profile (``deploy/multicam.yaml``): a mapping of
+    service name to a nested mapping of its settings; no file, no overrides. A file that is not such a
+    mapping, or names a service that does not exist, raises ``ConfigError``."""
+    if path is None or not path.is_file():
+        return {}
+    data = read_mapping(path)
+    out: dict[str, list[str]] = {}
+    for service, tree in data.items():
+        if service not in SERVICES:
+            raise ConfigError(f"{path}: {service!r} is not a service ({', '.join(SERVICES)})")
+        if not isinstance(tree, dict):
+            raise ConfigError(f"{path}: {service} must map setting names to values")
+        out[service] = [f"{key}={value}" for key, value in _flatten(tree)]
+    return out
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> list[tuple[str, str]]:
+    items: list[tuple[str, str]] = []
+    for key, value in tree.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, dict):
+            items += _flatten(value, path + ".")
+        elif isinstance(value, str) and yaml.safe_load(value) == value:
+            items.append((path, value))
+        else:  # JSON is YAML flow style: apply_overrides parses it back to the same value
+            items.append((path, json.dumps(value)))
+    return items
 
 
 @dataclass
@@ -92,6 +126,8 @@ class Supervisor:
 
     def __init__(self, opts: UpOptions) -> None:
         self.opts = opts
+        profile = opts.config_dir / RIG_PROFILE if opts.config_dir is not None and opts.cameras > 1 else None
+        self._rig = rig_overrides(profile)
         self.children: dict[str, Child] = {}
         self.log_dir = opts.log_dir or Path(tempfile.mkdtemp(prefix="glareguard-up-"))
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -228,13 +264,8 @@ class Supervisor:
             # one newest-wins buffer holds every camera's frames: one slot per camera, or one camera's
             # frame overwrites another's of the same instant
             sets.append(f"frame_buffer={o.cameras}")
-            # a rig on a CPU: the paper's input could serve about one camera at 30 FPS here, the 224x128
-            # one every frame of three (docs/services.md); a --set reliability:model=... still wins
-            sets.append(f"model={RIG_MODEL}")
-        if name == "fusion" and o.cameras > 1:
-            # pane completion costs a rig more fusion CPU than a 2-core host has (docs/fusion.md: 3
-            # cameras 76 % gated with it, 98 % without); a --set fusion:fusion.panes.enabled=... still wins
-            sets.append("fusion.panes.enabled=false")
+        if o.cameras > 1:  # the rig profile's choices (why: its comments), before the user's --set
+            sets += self._rig.get(name, [])
         sets += o.overrides.get(name, [])
         return sets
 

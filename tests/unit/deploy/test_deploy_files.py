@@ -1,5 +1,6 @@
 """The checked-in deployment files: example zenoh configs (no drift, zenoh loads them), systemd units
-(restart policies, what they run, paths that exist), the Jetson profile (loads as settings)."""
+(restart policies, what they run, paths that exist), the Jetson and multi-camera profiles (load as
+settings)."""
 
 from __future__ import annotations
 
@@ -135,3 +136,18 @@ def test_jetson_profile_asks_for_tensorrt_then_cuda_then_cpu() -> None:
     assert "Environment=ORT_TENSORRT_ENGINE_CACHE_ENABLE=1" in text
     assert "deploy/jetson/reliability.yaml" in text
     assert re.search(r"^ExecStart=$", text, re.MULTILINE)  # clears the base unit's ExecStart first
+
+
+def test_multicam_profile_loads_over_each_services_file() -> None:
+    from glareguard.launch.supervisor import rig_overrides
+
+    sets = rig_overrides(DEPLOY / "multicam.yaml")
+    assert set(sets) == {"reliability", "fusion"}
+    rel = load_service_settings(
+        "reliability", DEPLOY / SERVICES["reliability"].config_file, sets["reliability"]
+    )
+    fus = load_service_settings("fusion", DEPLOY / SERVICES["fusion"].config_file, sets["fusion"])
+    assert rel.model == "drm_net_fast"
+    assert fus.fusion.panes.enabled is False
+    # what it changes is not what the one-camera files ship
+    assert load_service_settings("fusion", DEPLOY / "fusion.yaml", []).fusion.panes.enabled is True

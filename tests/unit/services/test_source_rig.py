@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,6 +107,45 @@ def test_up_cameras_sets_the_rig_and_one_reliability_slot_per_camera() -> None:
     # the user's --set comes after, so it wins
     own = Supervisor(UpOptions(cameras=2, overrides={"reliability": ["model=drm_net"]}))
     assert own.sets("reliability")[-1] == "model=drm_net"
+    # the rig's choices are deploy/multicam.yaml's: without a config folder there are none
+    bare = Supervisor(UpOptions(cameras=3, config_dir=None))
+    assert "frame_buffer=3" in bare.sets("reliability")
+    assert not any(s.startswith("model=") for s in bare.sets("reliability"))
+
+
+def test_rig_profile_flattens_to_overrides_the_settings_loader_reads_back(tmp_path: Path) -> None:
+    from glareguard.launch.service import load_service_settings
+    from glareguard.launch.supervisor import rig_overrides
+
+    f = tmp_path / "rig.yaml"
+    f.write_text(
+        "reliability: {model: drm_net_fast, frame_stride: 2}\n"
+        "fusion:\n  fusion:\n    panes: {enabled: false}\n    rgf: {tau_r: 0.4}\n"
+    )
+    sets = rig_overrides(f)
+    assert sets == {
+        "reliability": ["model=drm_net_fast", "frame_stride=2"],
+        "fusion": ["fusion.panes.enabled=false", "fusion.rgf.tau_r=0.4"],
+    }
+    rel = load_service_settings("reliability", None, sets["reliability"], {})
+    fus = load_service_settings("fusion", None, sets["fusion"], {})
+    assert (rel.model, rel.frame_stride) == ("drm_net_fast", 2)
+    assert (fus.fusion.panes.enabled, fus.fusion.rgf.tau_r) == (False, 0.4)
+    assert rig_overrides(tmp_path / "missing.yaml") == {}
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [("sauce: {model: x}\n", "not a service"), ("fusion: 3\n", "must map"), ("- a\n", "mapping")],
+)
+def test_a_bad_rig_profile_is_refused_in_one_line(tmp_path: Path, text: str, match: str) -> None:
+    from glareguard.errors import ConfigError
+    from glareguard.launch.supervisor import rig_overrides
+
+    f = tmp_path / "rig.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        rig_overrides(f)
 
 
 def test_prerendered_sim_frames_are_quantised_once_and_publish_the_same_depth() -> None:

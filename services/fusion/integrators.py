@@ -100,6 +100,7 @@ class RgfIntegrator:
             prm.range_max_m,
             prm.z_min_m,
             prm.z_max_m,
+            prm.floor_clip_z_m,
             prm.mark_range_m,
             prm.clear_range_m,
             prm.resolution_m,

@@ -46,6 +46,7 @@ def rgf_frame_kernel(
     range_max: float,
     z_lo: float,
     z_hi: float,
+    floor_clip_z: float,
     mark_r: float,
     clear_r: float,
     res: float,
@@ -130,6 +131,13 @@ def rgf_frame_kernel(
             wx = bwx[u]
             wy = bwy[u]
             rng2 = brng2[u]
+            if wz < floor_clip_z and t23 > 0.0:
+                # a mirror image below the floor: back along the ray to where it meets the floor
+                s = t23 / (t23 - wz)
+                wx = t03 + (wx - t03) * s
+                wy = t13 + (wy - t13) * s
+                wz = 0.0
+                rng2 = rng2 * (s * s)
             # cell indices here, for accepted pixels only: float -> int keeps pass 1 vectorisable
             col = math.floor(wx * inv_res) - origin_ix
             row = math.floor(wy * inv_res) - origin_iy

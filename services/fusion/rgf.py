@@ -9,7 +9,9 @@ runs the same rule and is tested to give bit-identical maps):
    clear (Eq. 4).
 2. Evidence entries of accepted pixels (world z, range = distance from the optical centre):
    endpoint in the height band [z_min, z_max] within the mark range -> obs = 1 in its cell, weight w;
-   endpoint below the band (floor hit) within the clear range -> obs = 0 in its cell;
+   endpoint below the band (floor hit) within the clear range -> obs = 0 in its cell (with
+   ``band.mirror_below_m`` set, an endpoint that far below the floor is first moved back along its ray
+   to the floor, z = 0: a glossy floor's mirror image is a floor hit where the ray met the floor);
    endpoints at or below the band top cast a free-space ray on the ground plane from the camera cell
    towards the endpoint, stopping short of the endpoint cell (``raytrace.py``); beyond the clear range
    the ray is clipped at the clear range and clears its last cell too. Rays are traced once per
@@ -35,6 +37,7 @@ changes only step 4, as another ``UpdateRule`` in ``rules.py`` (its name in ``UP
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +65,7 @@ class FrameParams:
     range_max_m: float
     z_min_m: float
     z_max_m: float
+    floor_clip_z_m: float  # endpoints below this world z are moved to the floor (-inf: never)
     mark_range_m: float
     clear_range_m: float
     resolution_m: float
@@ -106,6 +110,7 @@ def frame_params(
         range_max_m=settings.sensor.range_max_m,
         z_min_m=settings.band.z_min_m,
         z_max_m=settings.band.z_max_m,
+        floor_clip_z_m=-math.inf if settings.band.mirror_below_m is None else -settings.band.mirror_below_m,
         mark_range_m=settings.ranges.mark_range_m,
         clear_range_m=settings.ranges.clear_range_m,
         resolution_m=settings.grid.resolution_m,
@@ -201,6 +206,15 @@ def rgf_numpy(
     wy = t[1, 0] * x + t[1, 1] * y + t[1, 2] * z + t[1, 3]
     wz = t[2, 0] * x + t[2, 1] * y + t[2, 2] * z + t[2, 3]
     rng2 = x * x + y * y + z * z
+    cam_z = float(t[2, 3])
+    if cam_z > 0.0 and params.floor_clip_z_m > -math.inf:
+        # a mirror image below the floor: back along the ray to where it meets the floor (z = 0)
+        mirror = wz < params.floor_clip_z_m
+        s = np.where(mirror, cam_z / (cam_z - np.where(mirror, wz, -1.0)), 1.0)
+        wx = np.where(mirror, t[0, 3] + (wx - t[0, 3]) * s, wx)
+        wy = np.where(mirror, t[1, 3] + (wy - t[1, 3]) * s, wy)
+        wz = np.where(mirror, 0.0, wz)
+        rng2 = np.where(mirror, rng2 * (s * s), rng2)
     inv_res = 1.0 / params.resolution_m
     mark_r2 = params.mark_range_m * params.mark_range_m
     clear_r2 = params.clear_range_m * params.clear_range_m

@@ -49,10 +49,18 @@ class GridSettings(_Section):
 
 
 class BandSettings(_Section):
-    """2.5-D projection height band in world z; endpoints below it are floor hits (free evidence)."""
+    """2.5-D projection height band in world z; endpoints below it are floor hits (free evidence).
+
+    ``mirror_below_m`` (not the paper's; None, the default, keeps its rule): an endpoint more than this
+    far below the floor (world z < -mirror_below_m, the floor at z = 0) cannot be a surface, it is the
+    mirror image a glossy floor shows. With a value such an endpoint is moved back along its ray to
+    where the ray meets the floor and is a floor hit there, and its ray ends there: it no longer clears
+    the cell under the mirror image, which is often a real obstacle's (docs/fusion.md).
+    """
 
     z_min_m: float = 0.1
     z_max_m: float = 2.0
+    mirror_below_m: float | None = Field(None, gt=0.0)
 
     @model_validator(mode="after")
     def _ordered(self) -> BandSettings:

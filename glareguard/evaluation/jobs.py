@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,7 @@ from glareguard.services.fusion.rules import VARIANTS
 from glareguard.services.fusion.settings import FusionSettings
 from glareguard.services.source.settings import STANDARD_RIG, RigCamera
 from glareguard.settings import apply_overrides
+from glareguard.sim.corruption.profile import glare_profile
 
 RELIABILITY_METHODS = ("drm_rgf",)
 ORACLE_MODEL = "oracle"
@@ -64,6 +65,8 @@ class TrialSpec:
     open_loop: bool = False
     # The first N cameras of ``STANDARD_RIG`` (front, left, right, rear), all fused into one costmap.
     cameras: int = 1
+    # The simulator's artifact clock (``GlareProfile.artifact_clock``): "frames" or "view".
+    artifact_clock: str = "frames"
 
     @property
     def key(self) -> str:
@@ -75,6 +78,7 @@ class TrialSpec:
             + f"|loop{LOOP_VERSION}"
             + ("|open-loop" if self.open_loop else "")
             + (f"|cams{self.cameras}" if self.cameras != 1 else "")
+            + (f"|clock-{self.artifact_clock}" if self.artifact_clock != "frames" else "")
         )
 
 
@@ -148,6 +152,9 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
     rig = trial_rig(spec.cameras)
     nav = NavSettings(slowdown=SlowdownSettings(enabled=spec.slowdown))
     scene, profile = build_scene(spec.scene, spec.scene_seed, spec.glare)
+    if spec.artifact_clock != "frames":
+        base = profile if profile is not None else glare_profile(scene.category, spec.glare)
+        profile = replace(base, artifact_clock=spec.artifact_clock)  # type: ignore[arg-type]
     intr = (
         D435_848x480
         if (spec.width, spec.height) == (848, 480)

@@ -75,13 +75,15 @@ class BlobField:
         )
         self.state = np.concatenate([self.state, new], axis=0)
 
-    def step(self) -> None:
+    def step(self, dt: float = 1.0) -> None:
+        """Advance ``dt`` steps (0..1; 1 = one frame): ages, drift and births all scale with it, so the
+        steady state (rate x mean life blobs) is the same at any ``dt``; ``dt`` 0 freezes every blob."""
         s = self.state
-        s[:, 5] += 1.0
-        s[:, 0] += s[:, 8]
-        s[:, 1] += s[:, 9]
+        s[:, 5] += dt
+        s[:, 0] += s[:, 8] * dt
+        s[:, 1] += s[:, 9] * dt
         self.state = s[s[:, 5] < s[:, 6]]
-        self._spawn(int(self.rng.poisson(self.p.rate)), random_age=False)
+        self._spawn(int(self.rng.poisson(self.p.rate * dt)), random_age=False)
 
     def render(self, texture: npt.NDArray[np.float32], out: npt.NDArray[np.int32]) -> None:
         """Write into ``out`` (H, W) int32 the index of the blob covering each pixel, -1 for none."""

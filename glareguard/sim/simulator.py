@@ -8,6 +8,7 @@ starts the sequence again, and the same seed gives identical frames.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,10 @@ class Simulator:
         self.camera_height_m = camera_height_m
         self.camera_pitch_deg = camera_pitch_deg
         self.profile = profile if profile is not None else glare_profile(scene.category, glare)
+        if self.profile.artifact_clock not in ("frames", "view"):
+            raise InputError(
+                f"artifact_clock must be 'frames' or 'view', got {self.profile.artifact_clock!r}"
+            )
         self._params = self.profile.as_array()
         self._boxes = np.ascontiguousarray(np.concatenate([scene.boxes, scene.windows], axis=0))
         self._box_mat = np.concatenate(
@@ -126,18 +131,36 @@ class Simulator:
         self._lf_pos = rng.uniform(0, [h, w, h, w])
         self._lf_vel = rng.normal(0, 0.7 * scale, 4)
         self._frame = 0
+        self._pending = False  # the "view" clock: advance once the next pose is known
+        self._last_pose: npt.NDArray[np.float64] | None = None
         self._exposure: float | None = None
         self._hole_map = np.empty((h, w), np.int32)
         self._spike_map = np.empty((h, w), np.int32)
 
     @property
     def frame_index(self) -> int:
-        return self._frame
+        return self._frame + int(self._pending)
+
+    def _clock_step(self, T: npt.NDArray[np.float64]) -> float:
+        """The "view" clock's step for a frame at ``T``: travel and turn since the last frame, in units of
+        the profile's view_step_m / view_step_deg, at most 1."""
+        last = self._last_pose
+        if last is None:
+            return 1.0
+        pr = self.profile
+        move = float(np.linalg.norm(T[:3, 3] - last[:3, 3])) / pr.view_step_m
+        cos = float(np.clip((np.trace(last[:3, :3].T @ T[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
+        turn = math.degrees(math.acos(cos)) / pr.view_step_deg
+        return min(1.0, move + turn)
 
     def render(self, T_world_camera: npt.NDArray[np.float64]) -> SimFrame:
         """Render the next frame of the sequence from ``T_world_camera`` (4x4, rigid)."""
         check_pose(T_world_camera, "T_world_camera")
         T = np.asarray(T_world_camera, dtype=np.float64)
+        if self._pending:
+            self._pending = False
+            self._advance(self._clock_step(T))
+        self._last_pose = T.copy()
         k, sc, pr, hits = self.intrinsics, self.scene, self.profile, self._hits
         o = np.ascontiguousarray(T[:3, 3])
         rot = np.ascontiguousarray(T[:3, :3])
@@ -243,21 +266,24 @@ class Simulator:
             artifact_code=code,
             index=self._frame,
         )
-        self._advance()
+        if self.profile.artifact_clock == "view":
+            self._pending = True
+        else:
+            self._advance(1.0)
         return frame
 
     def _rng_frame_offsets(self) -> tuple[int, int]:
         h, w = self.intrinsics.height, self.intrinsics.width
         return int(self._rng.integers(0, h)), int(self._rng.integers(0, w))
 
-    def _advance(self) -> None:
+    def _advance(self, dt: float) -> None:
         self._frame += 1
-        self._spikes.step()
-        self._holes.step()
+        self._spikes.step(dt)
+        self._holes.step(dt)
         h, w = self.intrinsics.height, self.intrinsics.width
         lim = np.array([h, w, h, w], np.float64)
         self._lf_vel = 0.9 * self._lf_vel + self._rng.normal(0, 0.3, 4) * (h / 480.0)
-        p = self._lf_pos + self._lf_vel
+        p = self._lf_pos + self._lf_vel * dt
         # Reflect at the borders of the doubled texture so the window stays inside it.
         over = p > lim - 1
         under = p < 0

@@ -8,6 +8,7 @@ the numba kernel indexes with the ``P_*`` constants. The values were calibrated 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -78,6 +79,14 @@ class GlareProfile:
     # Image-space artifact processes (multipath.py, holes.py).
     spike_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05, value_scale=2.0))
     hole_blobs: BlobParams = field(default_factory=lambda: BlobParams(rate=0.05))
+    # What ages the blobs and moves the modulation fields: "frames" (one step per rendered frame) or
+    # "view" (one step per view_step_m of travel or view_step_deg of turn since the last frame, at most
+    # one: a camera at rest keeps its artifacts, as a real one looking at the same glare does). The
+    # sensor's own noise changes every frame either way. Defaults: the evaluation's 0.2 s step at
+    # 0.5 m/s and 0.8 rad/s, where both clocks agree.
+    artifact_clock: Literal["frames", "view"] = "frames"
+    view_step_m: float = 0.1
+    view_step_deg: float = 9.2
 
     def as_array(self) -> npt.NDArray[np.float64]:
         a = np.zeros(N_PARAMS, np.float64)

@@ -12,7 +12,7 @@ import contextlib
 import json
 import logging
 import threading
-from typing import Any
+from typing import Any, cast
 
 import zenoh
 
@@ -115,15 +115,38 @@ class ZenohPublisher(Handle):
 
 
 class ZenohSubscription(RingSubscription):
+    """A newest-only subscription (``capacity`` 1) keeps the received ``ZBytes`` and copies it out when
+    it is read: a sample the next one overwrites is never copied (a monitor watching 30 frames/s of
+    2 MB for one preview a second). Deeper rings copy on arrival, so they never hold many
+    shared-memory buffers of their publishers' pools."""
+
     def __init__(self, session: zenoh.Session, key_expr: str, capacity: int) -> None:
         self.key_expr = key_expr
         self.ring = RingBuffer(capacity)
         ring = self.ring
+        lazy = capacity == 1
 
         def on_sample(sample: zenoh.Sample) -> None:
-            ring.push(Sample(key=str(sample.key_expr), payload=sample.payload.to_bytes()))
+            payload = sample.payload if lazy else sample.payload.to_bytes()
+            ring.push(Sample(key=str(sample.key_expr), payload=cast(bytes, payload)))
 
         self._sub = session.declare_subscriber(key_expr, on_sample)
+
+    @staticmethod
+    def _copied(sample: Sample | None) -> Sample | None:
+        if sample is None or isinstance(sample.payload, bytes):
+            return sample
+        zb = cast(zenoh.ZBytes, sample.payload)
+        return Sample(key=sample.key, payload=zb.to_bytes(), received_ns=sample.received_ns)
+
+    def recv(self, timeout_s: float | None = None) -> Sample | None:
+        return self._copied(self.ring.recv(timeout_s))
+
+    def try_recv(self) -> Sample | None:
+        return self._copied(self.ring.try_recv())
+
+    def drain(self) -> list[Sample]:
+        return [s for s in map(self._copied, self.ring.drain()) if s is not None]
 
     def _close(self) -> None:
         self.ring.close()

@@ -81,3 +81,46 @@ def test_large_payloads_through_shared_memory_arrive_whole(router_endpoint: str,
             assert a.shm.shm_puts >= 4
         else:
             assert a.shm.shm_puts == 0 and a.shm.plain_puts == 40
+
+
+@pytest.mark.parametrize("pool_bytes", [8 * 1024 * 1024, 0], ids=["pool", "no-pool"])
+def test_a_newest_only_subscription_hands_out_bytes_of_the_newest_sample(
+    router_endpoint: str, pool_bytes: int
+) -> None:
+    """Capacity 1 keeps the received buffer and copies it when read: what a reader gets is the newest
+    sample's bytes, whole, through recv, try_recv and drain alike; the pool keeps serving."""
+    shm = {"transport/shared_memory/enabled": True}
+    router = BusSettings(mode="router", listen=[router_endpoint], connect=[], overrides=shm)
+    peer = BusSettings(
+        mode="peer",
+        listen=["tcp/127.0.0.1:0"],
+        connect=[router_endpoint],
+        overrides=shm,
+        shm_pool_bytes=pool_bytes,
+    )
+    with ZenohTransport(router), ZenohTransport(peer) as a, ZenohTransport(peer) as b:
+        sub = b.subscribe("t/newest", capacity=1)
+        pub = a.publisher("t/newest")
+
+        def probe() -> Sample | None:
+            pub.put(b"probe")
+            return sub.recv(timeout_s=0.05)
+
+        wait_for(probe, 5.0, "first sample")
+        frames = [bytes([i]) * 1_500_000 + bytes(range(256)) for i in range(30)]
+        for f in frames:
+            pub.put(f)
+        last = frames[-1]
+        wait_for(lambda: sub.received >= 31, 5.0, "every sample received")
+        got = sub.try_recv()
+        assert got is not None and type(got.payload) is bytes and got.payload == last
+        assert sub.overwritten >= 28  # the ring kept only the newest: the rest were never read
+        pub.put(frames[0])
+        first = sub.recv(timeout_s=5.0)
+        assert first is not None and type(first.payload) is bytes and first.payload == frames[0]
+        pub.put(frames[1])
+        wait_for(lambda: sub.received >= 33, 5.0, "one more sample")
+        drained = sub.drain()
+        assert [type(s.payload) for s in drained] == [bytes] and drained[0].payload == frames[1]
+        if pool_bytes:
+            assert a.shm.shm_puts >= 4  # held buffers go back to the pool once read or overwritten

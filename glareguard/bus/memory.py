@@ -88,6 +88,7 @@ class MemoryTransport(Handle):
     def _track(self, handle: Handle) -> Handle:
         if self._closed:
             raise TransportError("transport is closed")
+        self._handles = [h for h in self._handles if not h.closed]  # as ZenohTransport._track
         self._handles.append(handle)
         return handle
 

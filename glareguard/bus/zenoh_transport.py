@@ -202,6 +202,8 @@ class ZenohTransport(Handle):
             handle = make()
         except zenoh.ZError as exc:
             raise TransportError(f"cannot declare {what}: {exc}") from exc
+        # handles closed on their own (a monitor's preview subscriptions) are let go, not kept to the end
+        self._handles = [h for h in self._handles if not h.closed]
         self._handles.append(handle)
         return handle
 

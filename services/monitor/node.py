@@ -10,7 +10,7 @@ import time
 
 from glareguard.bus.ring import Sample
 from glareguard.bus.service import M, ServiceBase
-from glareguard.bus.transport import Transport
+from glareguard.bus.transport import Subscription, Transport
 from glareguard.schemas import keys
 from glareguard.schemas.messages import Costmap, Heartbeat, ReliabilityMap, RgbdFrame, SlowdownTrigger
 from glareguard.services.monitor.settings import MonitorSettings
@@ -18,22 +18,52 @@ from glareguard.services.monitor.state import FleetState, MonitorState
 
 
 class _RobotFeed:
-    """The subscriptions of one watched robot, feeding its ``MonitorState``."""
+    """The subscriptions of one watched robot, feeding its ``MonitorState``.
+
+    Costmaps, heartbeats and slow-down triggers are subscribed for good. Reliability maps and, for the
+    overlay, frames are the wire's largest messages and only feed a preview: each is subscribed while a
+    preview is due and dropped once it delivered one, so the robot's maps and frames stream to this
+    process about once per ``preview_interval_s`` instead of at the camera rate."""
 
     def __init__(
         self, transport: Transport, rid: str, state: MonitorState, rgb_overlay: bool = False
     ) -> None:
         self.rid = rid
         self.state = state
+        self._transport = transport
+        self._rgb_overlay = rgb_overlay
         # Costmaps are small and each one carries a latency sample: keep enough to never skip one.
         self.costmaps = transport.subscribe(keys.costmap(rid), capacity=256)
-        self.reliability = transport.subscribe(keys.reliability(rid), capacity=1)
-        # for the overlay, newest only, and only when asked: frames are the wire's largest messages
-        self.frames = transport.subscribe(keys.rgbd(rid), capacity=1) if rgb_overlay else None
+        self.reliability: Subscription | None = None
+        self.frames: Subscription | None = None
         self.status = transport.subscribe(keys.status(rid), capacity=64)
         self.slowdown = transport.subscribe(keys.slowdown(rid), capacity=64)
         self.alive = transport.liveliness(keys.alive(rid))
         self.next_preview = 0.0
+        self.want_frame = False
+
+    def open_previews(self) -> None:
+        if self.reliability is None:
+            self.reliability = self._transport.subscribe(keys.reliability(self.rid), capacity=1)
+        if self._rgb_overlay and self.frames is None:
+            self.frames = self._transport.subscribe(keys.rgbd(self.rid), capacity=1)
+            self.want_frame = True
+
+    def take_map(self) -> Sample | None:
+        """The newest reliability map if one came; the subscription ends with it."""
+        sample = self.reliability.try_recv() if self.reliability is not None else None
+        if sample is not None and self.reliability is not None:
+            self.reliability.close()
+            self.reliability = None
+        return sample
+
+    def take_frame(self) -> Sample | None:
+        """The newest frame if one came; the subscription ends with it."""
+        sample = self.frames.try_recv() if self.frames is not None else None
+        if sample is not None and self.frames is not None:
+            self.frames.close()
+            self.frames = None
+        return sample
 
 
 class MonitorNode:
@@ -98,18 +128,21 @@ class MonitorNode:
                 state.on_slowdown(trig)
                 handled += 1
         now = time.monotonic()
-        rel = feed.reliability.try_recv()
-        if rel is not None:
-            state.count("reliability_received")
-            if now >= feed.next_preview:  # decoding a full map per frame would waste a core
+        if now >= feed.next_preview:  # receiving every map and frame would cost a camera's bandwidth
+            feed.open_previews()
+            rel = feed.take_map()
+            if rel is not None:
+                state.count("reliability_received")
                 feed.next_preview = now + self.settings.preview_interval_s
                 rm = self._decode(feed, rel, ReliabilityMap)
                 if rm is not None:
                     state.on_reliability(rm)
-                frame_sample = feed.frames.try_recv() if feed.frames is not None else None
-                frame = self._decode(feed, frame_sample, RgbdFrame) if frame_sample is not None else None
-                if frame is not None and frame.rgb is not None:
-                    state.on_rgb(frame.rgb)
+                handled += 1
+        frame_sample = feed.take_frame()
+        if frame_sample is not None:
+            frame = self._decode(feed, frame_sample, RgbdFrame)
+            if frame is not None and frame.rgb is not None:
+                state.on_rgb(frame.rgb)
             handled += 1
         state.set_alive({keys.service_of(k) for k in feed.alive.alive()})
         return handled

@@ -97,7 +97,8 @@ def _built(service: str) -> Recording:
         from glareguard.services.monitor.node import MonitorNode
         from glareguard.services.monitor.settings import MonitorSettings
 
-        MonitorNode(MonitorSettings(robot_id=RID), bus)
+        # its reliability-map subscription opens when a preview is due (at once) and ends with the preview
+        MonitorNode(MonitorSettings(robot_id=RID), bus).pump(0.0)
     return bus
 
 

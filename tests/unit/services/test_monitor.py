@@ -13,11 +13,12 @@ import pytest
 from glareguard.bus import MemoryHub, MemoryTransport
 from glareguard.bus.service import ServiceBase
 from glareguard.schemas import codec, keys
-from glareguard.schemas.messages import Costmap, Header, ReliabilityMap, SlowdownTrigger
+from glareguard.schemas.messages import Costmap, Header, ReliabilityMap, RgbdFrame, SlowdownTrigger
 from glareguard.services.monitor.app import create_app
 from glareguard.services.monitor.latency import LatencyWindow
 from glareguard.services.monitor.node import MonitorNode
 from glareguard.services.monitor.settings import MonitorSettings
+from tests.unit.services.fakes import K
 
 RID = "r1"
 
@@ -124,7 +125,9 @@ def test_latency_costmap_png_slowdown_metrics_and_sse(rig: Any) -> None:
     rel = ReliabilityMap.quantise(
         Header(robot_id=RID, seq=7, stamp_ns=1), np.full((8, 8), 0.2, np.float32), "m1", 0.3
     )
-    svc_bus.publisher(keys.reliability(RID)).put(codec.encode(rel))
+    maps = svc_bus.publisher(keys.reliability(RID))
+    node.pump(0.0)  # a preview is due: the monitor subscribes to the maps now and takes the next one
+    maps.put(codec.encode(rel))
     svc_bus.publisher(keys.costmap(RID)).put(b"\x00garbage")
     node.pump(0.0)
     lat = get(app, "/latency").json()["stages"]
@@ -179,3 +182,48 @@ def test_event_stream_ends_when_the_server_stops(rig: Any) -> None:
     app = create_app(node.state, stopping=lambda: next(calls))
     events = get(app, "/events")  # no limit: only the stop ends it
     assert events.text.count("event: status\n") == 2
+
+
+def test_previews_subscribe_only_while_one_is_due() -> None:
+    """Reliability maps and frames feed a preview: the monitor takes one of each per preview interval
+    and is not subscribed in between, so the maps published meanwhile never reach it."""
+    hub = MemoryHub()
+    settings = MonitorSettings(robot_id=RID, preview_interval_s=60.0, rgb_overlay=True)
+    with MemoryTransport(hub) as mon_bus, MemoryTransport(hub) as svc_bus:
+        node = MonitorNode(settings, mon_bus)
+        maps = svc_bus.publisher(keys.reliability(RID))
+        frames = svc_bus.publisher(keys.rgbd(RID))
+        rel = ReliabilityMap.quantise(
+            Header(robot_id=RID, seq=3, stamp_ns=1), np.full((8, 8), 0.2, np.float32), "m1", 0.3
+        )
+        node.pump(0.0)  # due at start: both preview subscriptions open
+        feed = node._feeds[0]
+        assert feed.reliability is not None and feed.frames is not None
+        frame = RgbdFrame.from_metres(
+            Header(robot_id=RID, seq=3, stamp_ns=1),
+            K,
+            np.ones((K.height, K.width), np.float32),
+            np.eye(4),
+            np.full((K.height, K.width, 3), 90, np.uint8),
+        )
+        maps.put(codec.encode(rel))
+        frames.put(codec.encode(frame))
+        node.pump(0.0)
+        assert node.state.counters["reliability_received"] == 1
+        assert feed.reliability is None and feed.frames is None  # both taken: unsubscribed
+        _, meta = node.state.reliability_preview()
+        assert meta["seq"] == 3 and node.state.rgb_preview() is not None
+        for _ in range(5):
+            maps.put(codec.encode(rel))
+        node.pump(0.0)
+        assert node.state.counters["reliability_received"] == 1  # not due for 60 s: none received
+        sizes = []
+        for _ in range(3):  # more preview cycles: closed subscriptions are let go, not accumulated
+            feed.next_preview = 0.0
+            node.pump(0.0)
+            maps.put(codec.encode(rel))
+            frames.put(codec.encode(frame))
+            node.pump(0.0)
+            sizes.append(len(mon_bus._handles))
+        assert node.state.counters["reliability_received"] == 4
+        assert sizes[0] == sizes[1] == sizes[2]

@@ -40,30 +40,31 @@ class _RobotFeed:
         self.slowdown = transport.subscribe(keys.slowdown(rid), capacity=64)
         self.alive = transport.liveliness(keys.alive(rid))
         self.next_preview = 0.0
-        self.want_frame = False
 
     def open_previews(self) -> None:
         if self.reliability is None:
             self.reliability = self._transport.subscribe(keys.reliability(self.rid), capacity=1)
         if self._rgb_overlay and self.frames is None:
             self.frames = self._transport.subscribe(keys.rgbd(self.rid), capacity=1)
-            self.want_frame = True
 
     def take_map(self) -> Sample | None:
         """The newest reliability map if one came; the subscription ends with it."""
-        sample = self.reliability.try_recv() if self.reliability is not None else None
-        if sample is not None and self.reliability is not None:
-            self.reliability.close()
-            self.reliability = None
+        sample, self.reliability = _take_one(self.reliability)
         return sample
 
     def take_frame(self) -> Sample | None:
         """The newest frame if one came; the subscription ends with it."""
-        sample = self.frames.try_recv() if self.frames is not None else None
-        if sample is not None and self.frames is not None:
-            self.frames.close()
-            self.frames = None
+        sample, self.frames = _take_one(self.frames)
         return sample
+
+
+def _take_one(sub: Subscription | None) -> tuple[Sample | None, Subscription | None]:
+    """A preview subscription's newest sample, if one came, and the subscription (None once closed)."""
+    sample = sub.try_recv() if sub is not None else None
+    if sample is None or sub is None:
+        return None, sub
+    sub.close()
+    return sample, None
 
 
 class MonitorNode:

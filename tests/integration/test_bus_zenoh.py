@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from glareguard.bus import BusSettings, Sample
+from glareguard.bus.transport import Publisher, Subscription
 from glareguard.bus.zenoh_transport import ZenohTransport
 from glareguard.errors import TransportError
 from tests.integration.conftest import wait_for
@@ -46,10 +47,8 @@ def test_unreachable_router_and_bad_config_raise_transport_error(router_endpoint
         ZenohTransport(BusSettings(mode="peer", listen=["bogus/endpoint"], connect=[]))
 
 
-@pytest.mark.parametrize("pool_bytes", [8 * 1024 * 1024, 0, 100_000], ids=["pool", "no-pool", "too-small"])
-def test_large_payloads_through_shared_memory_arrive_whole(router_endpoint: str, pool_bytes: int) -> None:
-    """Frames-sized payloads from a shared-memory pool reach a peer on this host byte for byte; without a
-    pool, or larger than it, they go as ordinary puts; small payloads never use it."""
+def _shm_settings(router_endpoint: str, pool_bytes: int) -> tuple[BusSettings, BusSettings]:
+    """A router and a peer with Zenoh shared memory on; the peer's pool holds ``pool_bytes``."""
     shm = {"transport/shared_memory/enabled": True}
     router = BusSettings(mode="router", listen=[router_endpoint], connect=[], overrides=shm)
     peer = BusSettings(
@@ -59,15 +58,28 @@ def test_large_payloads_through_shared_memory_arrive_whole(router_endpoint: str,
         overrides=shm,
         shm_pool_bytes=pool_bytes,
     )
+    return router, peer
+
+
+def _routed(pub: Publisher, sub: Subscription) -> None:
+    """Wait until ``pub``'s samples reach ``sub`` (declared before, but routing may need a moment)."""
+
+    def probe() -> Sample | None:
+        pub.put(b"probe")
+        return sub.recv(timeout_s=0.05)
+
+    wait_for(probe, 5.0, "first sample")
+
+
+@pytest.mark.parametrize("pool_bytes", [8 * 1024 * 1024, 0, 100_000], ids=["pool", "no-pool", "too-small"])
+def test_large_payloads_through_shared_memory_arrive_whole(router_endpoint: str, pool_bytes: int) -> None:
+    """Frames-sized payloads from a shared-memory pool reach a peer on this host byte for byte; without a
+    pool, or larger than it, they go as ordinary puts; small payloads never use it."""
+    router, peer = _shm_settings(router_endpoint, pool_bytes)
     with ZenohTransport(router), ZenohTransport(peer) as a, ZenohTransport(peer) as b:
         sub = b.subscribe("t/frames", capacity=64)
         pub = a.publisher("t/frames")
-
-        def probe() -> Sample | None:
-            pub.put(b"probe")
-            return sub.recv(timeout_s=0.05)
-
-        wait_for(probe, 5.0, "first sample")
+        _routed(pub, sub)
         sub.drain()
         frames = [bytes([i]) * 1_700_000 + bytes(range(256)) for i in range(40)]
         for f in frames:
@@ -89,24 +101,11 @@ def test_a_newest_only_subscription_hands_out_bytes_of_the_newest_sample(
 ) -> None:
     """Capacity 1 keeps the received buffer and copies it when read: what a reader gets is the newest
     sample's bytes, whole, through recv, try_recv and drain alike; the pool keeps serving."""
-    shm = {"transport/shared_memory/enabled": True}
-    router = BusSettings(mode="router", listen=[router_endpoint], connect=[], overrides=shm)
-    peer = BusSettings(
-        mode="peer",
-        listen=["tcp/127.0.0.1:0"],
-        connect=[router_endpoint],
-        overrides=shm,
-        shm_pool_bytes=pool_bytes,
-    )
+    router, peer = _shm_settings(router_endpoint, pool_bytes)
     with ZenohTransport(router), ZenohTransport(peer) as a, ZenohTransport(peer) as b:
         sub = b.subscribe("t/newest", capacity=1)
         pub = a.publisher("t/newest")
-
-        def probe() -> Sample | None:
-            pub.put(b"probe")
-            return sub.recv(timeout_s=0.05)
-
-        wait_for(probe, 5.0, "first sample")
+        _routed(pub, sub)
         frames = [bytes([i]) * 1_500_000 + bytes(range(256)) for i in range(30)]
         for f in frames:
             pub.put(f)

@@ -20,7 +20,7 @@ fusion:
   rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3, rule: rate}
   # pane completion (services/fusion/panes.py; off in the library, not the paper's): on for 90.5 % success and 2
   # collisions against 76.2 % and 3 at L2 (Table VI, N = 21); a rig on a 2-core CPU cannot afford it
-  # (`glareguard up --cameras N` turns it off; measurements in docs/fusion.md)
+  # (deploy/multicam.yaml turns it off for `glareguard up --cameras N`; measurements in docs/fusion.md)
   panes: {enabled: true}
   hysteresis: {t_on: 0.7, t_off: 0.5}
   grid: {size_m: 12.0, resolution_m: 0.05}

@@ -133,20 +133,22 @@ class ZenohSubscription(RingSubscription):
         self._sub = session.declare_subscriber(key_expr, on_sample)
 
     @staticmethod
-    def _copied(sample: Sample | None) -> Sample | None:
-        if sample is None or isinstance(sample.payload, bytes):
+    def _copied(sample: Sample) -> Sample:
+        if isinstance(sample.payload, bytes):
             return sample
         zb = cast(zenoh.ZBytes, sample.payload)
         return Sample(key=sample.key, payload=zb.to_bytes(), received_ns=sample.received_ns)
 
     def recv(self, timeout_s: float | None = None) -> Sample | None:
-        return self._copied(self.ring.recv(timeout_s))
+        sample = self.ring.recv(timeout_s)
+        return None if sample is None else self._copied(sample)
 
     def try_recv(self) -> Sample | None:
-        return self._copied(self.ring.try_recv())
+        sample = self.ring.try_recv()
+        return None if sample is None else self._copied(sample)
 
     def drain(self) -> list[Sample]:
-        return [s for s in map(self._copied, self.ring.drain()) if s is not None]
+        return [self._copied(s) for s in self.ring.drain()]
 
     def _close(self) -> None:
         self.ring.close()

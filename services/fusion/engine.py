@@ -36,7 +36,13 @@ from glareguard.services.fusion.filters import DepthFilter, PassThrough, Spatial
 from glareguard.services.fusion.grid import RollingGrid
 from glareguard.services.fusion.inflation import Inflater, inflate_numpy
 from glareguard.services.fusion.integrators import Integrator, RgfIntegrator, TsdfIntegrator
-from glareguard.services.fusion.panes import PaneParams, complete_panes, complete_panes_numpy, pane_params
+from glareguard.services.fusion.panes import (
+    PaneParams,
+    PaneScratch,
+    complete_panes,
+    complete_panes_numpy,
+    pane_params,
+)
 from glareguard.services.fusion.projection import check_camera_pose, check_depth, check_depth_and_reliability
 from glareguard.services.fusion.rgf import frame_counts, valid_and_low
 from glareguard.services.fusion.rules import PAPER, UpdateRule, get_rule
@@ -59,6 +65,7 @@ class _Camera:
     ones: UnitReliability
     last_accepted_depth_m: F32
     panes: PaneParams | None  # pane completion before the integrator (drm_rgf with panes.enabled)
+    pane_scratch: PaneScratch | None  # its buffers, reused frame to frame (None without panes)
 
 
 @dataclass(frozen=True)
@@ -189,7 +196,7 @@ class CostmapEngine:
                 self.integrator,
                 self._ones,
                 self.last_accepted_depth_m,
-                self._pane_params(intrinsics),
+                *self._panes(intrinsics),
             )
         }
         self.last_pane_pixels = 0  # pixels the last frame's pane completion filled
@@ -219,13 +226,13 @@ class CostmapEngine:
             RgfIntegrator(self.settings, intrinsics, self.grid, mode, self._rule, self.backend),
             UnitReliability(intrinsics.shape),
             np.zeros(intrinsics.shape, np.float32),
-            self._pane_params(intrinsics),
+            *self._panes(intrinsics),
         )
 
-    def _pane_params(self, intrinsics: Intrinsics) -> PaneParams | None:
+    def _panes(self, intrinsics: Intrinsics) -> tuple[PaneParams | None, PaneScratch | None]:
         if not (self.spec.uses_reliability and self.settings.panes.enabled):
-            return None
-        return pane_params(self.settings, intrinsics)
+            return None, None
+        return pane_params(self.settings, intrinsics), PaneScratch(intrinsics.shape)
 
     def accepted_depth_m(self, camera_id: str | None = None) -> F32:
         """The depth ``camera_id``'s last frame had accepted (default: the first camera's,
@@ -309,8 +316,14 @@ class CostmapEngine:
         fused_depth, fused_rel = depth, rel
         self.last_pane_pixels = 0
         if cam.panes is not None and not ungated:
-            complete = complete_panes_numpy if self.backend == "numpy" else complete_panes
-            fused_depth, fused_rel, self.last_pane_pixels = complete(depth, rel, pose, cam.panes)
+            if self.backend == "numpy":
+                fused_depth, fused_rel, self.last_pane_pixels = complete_panes_numpy(
+                    depth, rel, pose, cam.panes
+                )
+            else:
+                fused_depth, fused_rel, self.last_pane_pixels = complete_panes(
+                    depth, rel, pose, cam.panes, cam.pane_scratch
+                )
         counts = cam.integrator.integrate(fused_depth, fused_rel, pose, cam.last_accepted_depth_m)
         costs = self._inflate()
         if ungated:

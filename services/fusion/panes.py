@@ -96,7 +96,7 @@ def pane_params(settings: FusionSettings, intrinsics: Intrinsics) -> PaneParams:
 
 
 @numba.njit(cache=True, nogil=True)
-def _complete_kernel(
+def _find_runs(
     depth: F32,
     rel: F32,
     pose: F64,
@@ -115,26 +115,26 @@ def _complete_kernel(
     tol: float,
     min_support: float,
     max_in_front: float,
-    out_depth: F32,
-    out_rel: F32,
+    runs: npt.NDArray[np.int32],
 ) -> int:
+    """Write (row, left anchor, right anchor) of every accepted run into ``runs``; return their number."""
     h, w = depth.shape
-    filled = 0
+    n_runs = 0
+    good = np.empty(w, np.bool_)
     for v in range(h):
+        # branch-free (vectorisable) pass first: the scan below then reads one byte per pixel
+        for u in range(w):
+            d = np.float64(depth[v, u])
+            good[u] = (d > 0.0) & (d >= range_min) & (d <= range_max) & (rel[v, u] >= tau_r)
         yf = (v - cy) / fy
         u = 0
         while u < w:
-            d = np.float64(depth[v, u])
-            good = d > 0.0 and d >= range_min and d <= range_max and rel[v, u] >= tau_r
-            if good:
+            if good[u]:
                 u += 1
                 continue
             # a run of unreliable pixels starts at u; its left anchor is u - 1
             u0 = u
-            while u < w:
-                d = np.float64(depth[v, u])
-                if d > 0.0 and d >= range_min and d <= range_max and rel[v, u] >= tau_r:
-                    break
+            while u < w and not good[u]:
                 u += 1
             u1 = u - 1  # last pixel of the run; u is the right anchor (or w: none)
             n = u1 - u0 + 1
@@ -166,12 +166,29 @@ def _complete_kernel(
                         in_front += 1
             if support < min_support * n or in_front > max_in_front * n:
                 continue
-            r_edge = min(rel[v, ua], rel[v, ub])
-            for k in range(u0, u1 + 1):
-                t = (k - ua) / (ub - ua)
-                out_depth[v, k] = np.float32(1.0 / (ia + (ib - ia) * t))
-                out_rel[v, k] = r_edge
-            filled += n
+            runs[n_runs, 0] = v
+            runs[n_runs, 1] = ua
+            runs[n_runs, 2] = ub
+            n_runs += 1
+    return n_runs
+
+
+@numba.njit(cache=True, nogil=True)
+def _fill_runs(
+    depth: F32, rel: F32, runs: npt.NDArray[np.int32], n_runs: int, out_depth: F32, out_rel: F32
+) -> int:
+    """Give each run's pixels the plane through its anchors and min(R_a, R_b); return pixels filled."""
+    filled = 0
+    for i in range(n_runs):
+        v, ua, ub = runs[i, 0], runs[i, 1], runs[i, 2]
+        ia = 1.0 / np.float64(depth[v, ua])
+        ib = 1.0 / np.float64(depth[v, ub])
+        r_edge = min(rel[v, ua], rel[v, ub])
+        for k in range(ua + 1, ub):
+            t = (k - ua) / (ub - ua)
+            out_depth[v, k] = np.float32(1.0 / (ia + (ib - ia) * t))
+            out_rel[v, k] = r_edge
+        filled += ub - ua - 1
     return filled
 
 
@@ -186,18 +203,39 @@ def _check(depth_m: object, reliability: object, pose: object) -> None:
         raise InputError("pane completion: the pose must be a float64 (4, 4) array")
 
 
-def complete_panes(depth_m: F32, reliability: F32, pose: F64, params: PaneParams) -> tuple[F32, F32, int]:
+class PaneScratch:
+    """Buffers ``complete_panes`` reuses from frame to frame for one frame shape (H, W).
+
+    A fresh 848x480 output pair per frame costs more than the kernel when the allocator hands back
+    untouched pages, so an engine keeps one of these per camera.
+    """
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        h, w = shape
+        self.shape = shape
+        # runs of a row are separated by their anchors: at most w // 2 per row
+        self.runs: npt.NDArray[np.int32] = np.empty((h * (w // 2 + 1), 3), np.int32)
+        self.depth_m: F32 = np.empty(shape, np.float32)
+        self.reliability: F32 = np.empty(shape, np.float32)
+
+
+def complete_panes(
+    depth_m: F32, reliability: F32, pose: F64, params: PaneParams, scratch: PaneScratch | None = None
+) -> tuple[F32, F32, int]:
     """(completed depth, completed reliability, pixels filled) of one frame.
 
     ``depth_m`` / ``reliability`` float32 (H, W) (metres, 0 = none; R in [0, 1]), ``pose`` float64
-    (4, 4) camera to world; other shapes or dtypes raise ``InputError``. The inputs are not modified;
-    the outputs are new arrays.
+    (4, 4) camera to world; other shapes or dtypes raise ``InputError``. The inputs are not modified.
+    When no run is filled the inputs themselves come back. Otherwise the outputs are new arrays, or,
+    with ``scratch`` (same shape, else ``InputError``), its buffers, overwritten by the next call.
     """
     _check(depth_m, reliability, pose)
-    out_d = depth_m.copy()
-    out_r = reliability.copy()
+    if scratch is None:
+        scratch = PaneScratch(depth_m.shape)
+    elif scratch.shape != depth_m.shape:
+        raise InputError(f"pane completion: scratch is for {scratch.shape}, the frame is {depth_m.shape}")
     p = params
-    n = _complete_kernel(
+    n_runs = _find_runs(
         depth_m,
         reliability,
         pose,
@@ -216,9 +254,14 @@ def complete_panes(depth_m: F32, reliability: F32, pose: F64, params: PaneParams
         p.plane_tolerance,
         p.min_support,
         p.max_in_front,
-        out_d,
-        out_r,
+        scratch.runs,
     )
+    if n_runs == 0:
+        return depth_m, reliability, 0
+    out_d, out_r = scratch.depth_m, scratch.reliability
+    np.copyto(out_d, depth_m)
+    np.copyto(out_r, reliability)
+    n = _fill_runs(depth_m, reliability, scratch.runs, n_runs, out_d, out_r)
     return out_d, out_r, int(n)
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from glareguard.errors import InputError
 from glareguard.services.fusion.engine import CostmapEngine
-from glareguard.services.fusion.panes import complete_panes, complete_panes_numpy, pane_params
+from glareguard.services.fusion.panes import PaneScratch, complete_panes, complete_panes_numpy, pane_params
 
 from .helpers import TINY, level_pose, small_settings
 
@@ -28,9 +28,11 @@ def _both(depth: np.ndarray, rel: np.ndarray, *overrides: str) -> tuple[np.ndarr
     p = _params(*overrides)
     got = complete_panes(depth, rel, POSE, p)
     ref = complete_panes_numpy(depth, rel, POSE, p)
-    np.testing.assert_array_equal(got[0], ref[0])
-    np.testing.assert_array_equal(got[1], ref[1])
-    assert got[2] == ref[2]
+    reused = complete_panes(depth, rel, POSE, p, PaneScratch(depth.shape))
+    for out in (got, reused):
+        np.testing.assert_array_equal(out[0], ref[0])
+        np.testing.assert_array_equal(out[1], ref[1])
+        assert out[2] == ref[2]
     return got
 
 
@@ -111,17 +113,26 @@ def test_kernel_equals_numpy_reference_on_random_frames() -> None:
     rng = np.random.default_rng(7)
     p = _params("panes.min_support=0.2", "panes.max_in_front=0.3", "panes.max_span_m=4.0")
     total = 0
+    scratch = PaneScratch(TINY.shape)  # one for all frames: nothing of a frame may leak into the next
     for _ in range(40):
         depth = rng.choice(np.array([0.0, 1.5, 2.0, 2.1, 4.0, 9.0], np.float32), TINY.shape)
         depth += rng.normal(0, 0.02, TINY.shape).astype(np.float32) * (depth > 0)
         rel = rng.choice(np.array([0.0, 0.2, 0.3, 0.9], np.float32), TINY.shape)
-        got = complete_panes(depth, rel, POSE, p)
         ref = complete_panes_numpy(depth, rel, POSE, p)
-        np.testing.assert_array_equal(got[0], ref[0])
-        np.testing.assert_array_equal(got[1], ref[1])
-        assert got[2] == ref[2]
-        total += got[2]
+        for got in (complete_panes(depth, rel, POSE, p), complete_panes(depth, rel, POSE, p, scratch)):
+            np.testing.assert_array_equal(got[0], ref[0])
+            np.testing.assert_array_equal(got[1], ref[1])
+            assert got[2] == ref[2]
+        total += ref[2]
     assert total > 0  # the random frames do exercise the fill
+
+
+def test_a_frame_without_panes_comes_back_as_is_and_a_scratch_must_fit() -> None:
+    depth, rel = _wall()
+    out_d, out_r, filled = complete_panes(depth, rel, POSE, _params(), PaneScratch(TINY.shape))
+    assert filled == 0 and out_d is depth and out_r is rel
+    with pytest.raises(InputError, match="scratch"):
+        complete_panes(depth, rel, POSE, _params(), PaneScratch((TINY.height + 1, TINY.width)))
 
 
 @pytest.mark.parametrize(

@@ -180,9 +180,7 @@ class CostmapEngine:
             self.integrator = TsdfIntegrator(settings, intrinsics, self.grid)
         else:
             mode: RgfMode = settings.rgf.mode if spec.uses_reliability else "weighted_gate"
-            self.integrator = RgfIntegrator(
-                self._rgf_settings(), intrinsics, self.grid, mode, self._rule, backend
-            )
+            self.integrator = RgfIntegrator(settings, intrinsics, self.grid, mode, self._rule, backend)
         self._costs: npt.NDArray[np.uint8] = np.full(self.grid.shape, 255, np.uint8)
         self._inflater = Inflater(settings.grid.resolution_m, settings.inflation)
         self._ones = UnitReliability(intrinsics.shape)
@@ -225,19 +223,11 @@ class CostmapEngine:
         self._cameras[camera_id] = _Camera(
             intrinsics,
             make_filter(self.spec.filter, self.settings, intrinsics),
-            RgfIntegrator(self._rgf_settings(), intrinsics, self.grid, mode, self._rule, self.backend),
+            RgfIntegrator(self.settings, intrinsics, self.grid, mode, self._rule, self.backend),
             UnitReliability(intrinsics.shape),
             np.zeros(intrinsics.shape, np.float32),
             *self._panes(intrinsics),
         )
-
-    def _rgf_settings(self) -> FusionSettings:
-        """The settings the RGF integrator runs: a baseline always clears through occupied cells (its
-        standard definition); only drm_rgf reads ``ranges.clear_through_occupied``."""
-        s = self.settings
-        if self.spec.uses_reliability or s.ranges.clear_through_occupied:
-            return s
-        return s.model_copy(update={"ranges": s.ranges.model_copy(update={"clear_through_occupied": True})})
 
     def _panes(self, intrinsics: Intrinsics) -> tuple[PaneParams | None, PaneScratch | None]:
         if not (self.spec.uses_reliability and self.settings.panes.enabled):

@@ -121,7 +121,6 @@ class RgfIntegrator:
             self.rule.kernel_code,
             self._evidence,
             self._observed,
-            prm.ray_stop,
         )
         if self.rule.kernel_code == KERNEL_EXTERNAL:
             self._external_update(prm)

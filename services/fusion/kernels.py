@@ -67,15 +67,13 @@ def rgf_frame_kernel(
     rule: int,
     evidence_out: F64,
     observed_out: npt.NDArray[np.bool_],
-    ray_stop: bool,
 ) -> tuple[int, int, int]:
     """Update ``p``/``state`` in place; scratch ``sum_w``/``n_ent``/``flags`` must be zero and are left zero.
 
     ``rule`` is a built-in rule's ``kernel_code``. With ``KERNEL_EXTERNAL`` ``p`` and ``state`` are left
     alone: each cell with evidence gets ``observed_out`` True (it must come in all False) and its E in
-    ``evidence_out`` (float64 (rows, cols); other cells untouched). With ``ray_stop`` rays end before
-    cells whose ``state`` is occupied (``raytrace.py``). Returns (valid pixels, valid pixels with
-    R < tau_r, pixels with R < tau_r).
+    ``evidence_out`` (float64 (rows, cols); other cells untouched). Returns (valid pixels, valid pixels
+    with R < tau_r, pixels with R < tau_r).
     """
     h, w = depth.shape
     rows, cols = p.shape
@@ -174,35 +172,19 @@ def rgf_frame_kernel(
         for c in range(cols):
             f = flags[r, c]
             if f & TARGET_END:
-                trace_ray(cam_r, cam_c, r, c, False, flags, RAY_FREE, state, ray_stop)
+                trace_ray(cam_r, cam_c, r, c, False, flags, RAY_FREE)
             elif f & TARGET_CLIP:
-                trace_ray(cam_r, cam_c, r, c, True, flags, RAY_FREE, state, ray_stop)
+                trace_ray(cam_r, cam_c, r, c, True, flags, RAY_FREE)
     for key64 in far_end:
         key = int(key64)
         trace_ray(
-            cam_r,
-            cam_c,
-            key // KEY_BASE - KEY_OFFSET,
-            key % KEY_BASE - KEY_OFFSET,
-            False,
-            flags,
-            RAY_FREE,
-            state,
-            ray_stop,
+            cam_r, cam_c, key // KEY_BASE - KEY_OFFSET, key % KEY_BASE - KEY_OFFSET, False, flags, RAY_FREE
         )
     for key64 in far_clip:
         key = int(key64)
         if key64 not in far_end:
             trace_ray(
-                cam_r,
-                cam_c,
-                key // KEY_BASE - KEY_OFFSET,
-                key % KEY_BASE - KEY_OFFSET,
-                True,
-                flags,
-                RAY_FREE,
-                state,
-                ray_stop,
+                cam_r, cam_c, key // KEY_BASE - KEY_OFFSET, key % KEY_BASE - KEY_OFFSET, True, flags, RAY_FREE
             )
 
     for r in range(rows):

@@ -77,7 +77,6 @@ class FrameParams:
     t_on: float
     t_off: float
     tau_r: float
-    ray_stop: bool = False  # rays end before occupied cells (ranges.clear_through_occupied false)
 
 
 def gate_for(mode: RgfMode, tau_r: float) -> tuple[float, bool]:
@@ -123,7 +122,6 @@ def frame_params(
         t_on=settings.hysteresis.t_on,
         t_off=settings.hysteresis.t_off,
         tau_r=settings.rgf.tau_r,
-        ray_stop=not settings.ranges.clear_through_occupied,
     )
 
 
@@ -255,7 +253,7 @@ def rgf_numpy(
     tr = keys // KEY_BASE - KEY_OFFSET
     tc = keys % KEY_BASE - KEY_OFFSET
     inc = np.concatenate([np.zeros(end_keys.size, bool), np.ones(clip_keys.size, bool)])
-    rr, cc = ray_cells(cam_r, cam_c, tr, tc, inc, state if params.ray_stop else None)
+    rr, cc = ray_cells(cam_r, cam_c, tr, tc, inc)
     ok = (rr >= 0) & (rr < rows) & (cc >= 0) & (cc < cols)
     ray_free = np.zeros(n_cells, bool)
     ray_free[rr[ok] * cols + cc[ok]] = True

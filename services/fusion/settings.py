@@ -70,17 +70,10 @@ class BandSettings(_Section):
 
 
 class RangeSettings(_Section):
-    """Mark/clear range (5 m in Table II), measured from the camera's optical centre.
-
-    ``clear_through_occupied`` True (the paper's and Nav2's raytrace): a free-space ray clears every
-    cell it crosses. False (drm_rgf only; the baselines keep True): a ray ends before the first cell the
-    map holds occupied, so depth seen through or mirrored in a pane the map already has does not clear
-    the pane or what lies behind it (``raytrace.py``, docs/fusion.md).
-    """
+    """Mark/clear range (5 m in Table II), measured from the camera's optical centre."""
 
     mark_range_m: float = Field(5.0, gt=0.0)
     clear_range_m: float = Field(5.0, gt=0.0)
-    clear_through_occupied: bool = True
 
 
 class RgfSettings(_Section):

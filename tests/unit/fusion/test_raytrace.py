@@ -7,18 +7,9 @@ from hypothesis import strategies as st
 from glareguard.services.fusion.raytrace import ray_cells, trace_ray
 
 
-def _traced(
-    r0: int,
-    c0: int,
-    r1: int,
-    c1: int,
-    include_end: bool,
-    size: int = 12,
-    stop: np.ndarray | None = None,
-) -> set[tuple[int, int]]:
+def _traced(r0: int, c0: int, r1: int, c1: int, include_end: bool, size: int = 12) -> set[tuple[int, int]]:
     out = np.zeros((size, size), np.uint8)
-    layer = np.zeros((size, size), np.int8) if stop is None else stop
-    trace_ray(r0, c0, r1, c1, include_end, out, 16, layer, stop is not None)
+    trace_ray(r0, c0, r1, c1, include_end, out, 16)
     return {(int(r), int(c)) for r, c in zip(*np.nonzero(out), strict=True)}
 
 
@@ -46,36 +37,3 @@ def test_vectorised_matches_scalar(r0: int, c0: int, r1: int, c1: int, include_e
     assert {(int(r), int(c)) for r, c in zip(rr[ok], cc[ok], strict=True)} == _traced(
         r0, c0, r1, c1, include_end
     )
-
-
-def test_a_ray_ends_before_the_first_occupied_cell_but_never_at_its_start() -> None:
-    stop = np.full((12, 12), -1, np.int8)
-    stop[3, 5] = 1  # occupied
-    stop[3, 6] = 0  # free: no stop
-    assert _traced(3, 3, 3, 9, True, stop=stop) == {(3, 3), (3, 4)}
-    stop[3, 3] = 1  # the camera's own cell occupied: still cleared, the ray goes on to the next stop
-    assert _traced(3, 3, 3, 9, True, stop=stop) == {(3, 3), (3, 4)}
-    stop[3, 5] = 0
-    assert _traced(3, 3, 3, 9, True, stop=stop) == {(3, c) for c in range(3, 10)}
-
-
-@settings(max_examples=60, deadline=None)
-@given(
-    st.integers(-3, 14),
-    st.integers(-3, 14),
-    st.lists(st.tuples(st.integers(-20, 30), st.integers(-20, 30), st.booleans()), min_size=1, max_size=4),
-    st.integers(0, 2**31 - 1),
-)
-def test_vectorised_stops_match_scalar(
-    r0: int, c0: int, targets: list[tuple[int, int, bool]], seed: int
-) -> None:
-    stop = np.random.default_rng(seed).choice(np.array([-1, 0, 1], np.int8), (12, 12), p=[0.4, 0.45, 0.15])
-    r1 = np.array([t[0] for t in targets])
-    c1 = np.array([t[1] for t in targets])
-    inc = np.array([t[2] for t in targets])
-    rr, cc = ray_cells(r0, c0, r1, c1, inc, stop)
-    ok = (rr >= 0) & (rr < 12) & (cc >= 0) & (cc < 12)
-    want: set[tuple[int, int]] = set()
-    for a, b, e in targets:
-        want |= _traced(r0, c0, a, b, e, stop=stop)
-    assert {(int(r), int(c)) for r, c in zip(rr[ok], cc[ok], strict=True)} == want

@@ -7,6 +7,6 @@ reliability:
   model: drm_net_fast
 fusion:
   fusion:
-    # pane completion costs more fusion CPU than a 2-core host has for three cameras (76.3 % of the
-    # frames gated with it, 98.5 % without, docs/fusion.md)
+    # pane completion fits three cameras on a quiet 2-core host with no margin (p99 46-49 ms) and
+    # not under load (69-70 % of the frames gated with a busy loop, 77-96 % without it; docs/fusion.md)
     panes: {enabled: false}

@@ -121,6 +121,7 @@ class RgfIntegrator:
             self.rule.kernel_code,
             self._evidence,
             self._observed,
+            prm.floor_clears,
         )
         if self.rule.kernel_code == KERNEL_EXTERNAL:
             self._external_update(prm)

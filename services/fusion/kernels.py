@@ -67,12 +67,14 @@ def rgf_frame_kernel(
     rule: int,
     evidence_out: F64,
     observed_out: npt.NDArray[np.bool_],
+    floor_clears: bool,
 ) -> tuple[int, int, int]:
     """Update ``p``/``state`` in place; scratch ``sum_w``/``n_ent``/``flags`` must be zero and are left zero.
 
     ``rule`` is a built-in rule's ``kernel_code``. With ``KERNEL_EXTERNAL`` ``p`` and ``state`` are left
     alone: each cell with evidence gets ``observed_out`` True (it must come in all False) and its E in
-    ``evidence_out`` (float64 (rows, cols); other cells untouched). Returns (valid pixels, valid pixels
+    ``evidence_out`` (float64 (rows, cols); other cells untouched). ``floor_clears`` False drops the
+    endpoints below the band (no floor hit, no ray). Returns (valid pixels, valid pixels
     with R < tau_r, pixels with R < tau_r).
     """
     h, w = depth.shape
@@ -138,6 +140,8 @@ def rgf_frame_kernel(
                 wy = t13 + (wy - t13) * s
                 wz = 0.0
                 rng2 = rng2 * (s * s)
+            if wz < z_lo and not floor_clears:
+                continue  # Nav2's obstacle layer: points below the band neither mark nor clear
             # cell indices here, for accepted pixels only: float -> int keeps pass 1 vectorisable
             col = math.floor(wx * inv_res) - origin_ix
             row = math.floor(wy * inv_res) - origin_iy

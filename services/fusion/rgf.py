@@ -77,6 +77,7 @@ class FrameParams:
     t_on: float
     t_off: float
     tau_r: float
+    floor_clears: bool = True  # band.floor_clears: False drops endpoints below the band
 
 
 def gate_for(mode: RgfMode, tau_r: float) -> tuple[float, bool]:
@@ -122,6 +123,7 @@ def frame_params(
         t_on=settings.hysteresis.t_on,
         t_off=settings.hysteresis.t_off,
         tau_r=settings.rgf.tau_r,
+        floor_clears=settings.band.floor_clears,
     )
 
 
@@ -224,7 +226,8 @@ def rgf_numpy(
     below_top = wz <= params.z_max_m
     in_band = below_top & (wz >= params.z_min_m)
     obstacle = in_band & (rng2 <= mark_r2) & inside
-    floor = (wz < params.z_min_m) & (rng2 <= clear_r2) & inside
+    floor = (wz < params.z_min_m) & (rng2 <= clear_r2) & inside & params.floor_clears
+    casts = below_top if params.floor_clears else in_band  # endpoints whose rays clear
 
     n_cells = rows * cols
     flat_cell = row * cols + col
@@ -245,8 +248,8 @@ def rgf_numpy(
     trow = np.where(near, row, np.floor(py * inv_res).astype(np.int64) - params.origin_iy)
     # Unique target cells, inside the window or not (a ray to an outside target still crosses it);
     # a cell that holds an endpoint is traced stopping short even if a clipped ray also ends there.
-    key = (trow[below_top] + KEY_OFFSET) * KEY_BASE + (tcol[below_top] + KEY_OFFSET)
-    is_near = near[below_top]
+    key = (trow[casts] + KEY_OFFSET) * KEY_BASE + (tcol[casts] + KEY_OFFSET)
+    is_near = near[casts]
     end_keys = np.unique(key[is_near])
     clip_keys = np.setdiff1d(np.unique(key[~is_near]), end_keys)
     keys = np.concatenate([end_keys, clip_keys])

@@ -56,11 +56,17 @@ class BandSettings(_Section):
     mirror image a glossy floor shows. With a value such an endpoint is moved back along its ray to
     where the ray meets the floor and is a floor hit there, and its ray ends there: it no longer clears
     the cell under the mirror image, which is often a real obstacle's (docs/fusion.md).
+
+    ``floor_clears`` True (docs/design.md section 3): an accepted endpoint below the band is a floor hit
+    and casts a free-space ray. False (an experiment, not the paper's; the RGF integrator of every
+    method, TSDF unaffected): such endpoints are dropped before marking and clearing, as Nav2's obstacle
+    layer drops points under ``min_obstacle_height``, so only rays to endpoints in the band clear.
     """
 
     z_min_m: float = 0.1
     z_max_m: float = 2.0
     mirror_below_m: float | None = Field(None, gt=0.0)
+    floor_clears: bool = True
 
     @model_validator(mode="after")
     def _ordered(self) -> BandSettings:

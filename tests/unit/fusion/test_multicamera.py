@@ -103,3 +103,24 @@ def test_reset_clears_every_camera() -> None:
     a = eng.update(np.full(SIDE.shape, 1.1, np.float32), level_pose(0, 0, 0.3, 1.5), camera_id="left")
     b = fresh.update(np.full(SIDE.shape, 1.1, np.float32), level_pose(0, 0, 0.3, 1.5), camera_id="left")
     assert np.array_equal(a.costs, b.costs)
+
+
+def test_a_rig_with_pane_completion_keeps_each_cameras_buffers_apart() -> None:
+    # frames of two shapes, alternating: each camera's pane buffers must fit its own frames
+    s = small_settings("panes.enabled=true", "panes.min_support=0.2", "panes.max_span_m=4.0")
+    rigs = {b: CostmapEngine(s, TINY, "drm_rgf", backend=b) for b in ("numba", "numpy")}
+    for eng in rigs.values():
+        eng.add_camera("left", SIDE)
+    rng = np.random.default_rng(4)
+    filled = 0
+    for i in range(8):
+        for cam, k, yaw in (("front", TINY, 0.0), ("left", SIDE, math.pi / 2)):
+            depth = rng.choice(np.array([0.0, 1.5, 2.0, 4.0], np.float32), k.shape)
+            rel = rng.choice(np.array([0.1, 0.9], np.float32), k.shape)
+            pose = level_pose(0.05 * i, 0.0, 0.5, yaw)
+            snaps = {b: e.update(depth, pose, rel, camera_id=cam) for b, e in rigs.items()}
+            np.testing.assert_array_equal(snaps["numba"].occupancy_prob, snaps["numpy"].occupancy_prob)
+            np.testing.assert_array_equal(snaps["numba"].state, snaps["numpy"].state)
+            filled += rigs["numba"].last_pane_pixels
+            assert rigs["numba"].last_pane_pixels == rigs["numpy"].last_pane_pixels
+    assert filled > 0  # the frames do hold panes

@@ -166,6 +166,9 @@ def warm_up(factory: EngineFactory, settings: FusionServiceSettings) -> None:
     pose = np.array([[0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 0.3], [0, 0, 0, 1]], np.float64)
     pose.flags.writeable = False
     rel = np.full(depth.shape, 0.9, np.float32)
+    # an unreliable run between reliable edges on the centre row (world z 0.3 m, in the band): pane
+    # completion, when on, fills it, so its fill kernel is compiled here and not at the first pane
+    rel[6, 4:11] = 0.1
     engine.update(depth, pose, rel if settings.method == "drm_rgf" else None)
     if settings.method == "drm_rgf":
         engine.update(depth, pose, None, ungated=True)

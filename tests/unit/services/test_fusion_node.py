@@ -3,7 +3,10 @@ engine. The pairing rules themselves are tested in tests/unit/fusion/test_pairin
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -363,6 +366,30 @@ def test_warm_up_compiles_the_real_engine_before_the_first_frame() -> None:
     t1 = time.perf_counter()
     warm_up(default_engine, settings)
     assert time.perf_counter() - t1 < max(0.5, first)  # nothing left to compile the second time
+
+
+WARMED = """
+from pathlib import Path
+from glareguard.services.fusion import degraded, inflation, kernels, panes
+from glareguard.services.fusion.node import default_engine, warm_up
+from glareguard.services.fusion.node_settings import FusionServiceSettings
+from glareguard.settings import load_settings
+settings = load_settings(FusionServiceSettings, Path("deploy/fusion.yaml"))
+assert settings.fusion.panes.enabled
+warm_up(default_engine, settings)
+cold = [f.__name__ for f in (kernels.rgf_frame_kernel, panes._find_runs, panes._fill_runs,
+        inflation._stamp, degraded._path_kernel) if not f.signatures]
+assert not cold, cold
+"""
+
+
+def test_warm_up_compiles_every_kernel_a_shipped_frame_needs() -> None:
+    # a fresh interpreter: in this one other tests have compiled the kernels already
+    root = Path(__file__).resolve().parents[3]
+    proc = subprocess.run(
+        [sys.executable, "-c", WARMED], cwd=root, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 def test_the_runtime_loop_steps_heartbeats_and_announces_the_stop() -> None:

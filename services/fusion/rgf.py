@@ -11,7 +11,8 @@ runs the same rule and is tested to give bit-identical maps):
    endpoint in the height band [z_min, z_max] within the mark range -> obs = 1 in its cell, weight w;
    endpoint below the band (floor hit) within the clear range -> obs = 0 in its cell (with
    ``band.mirror_below_m`` set, an endpoint that far below the floor is first moved back along its ray
-   to the floor, z = 0: a glossy floor's mirror image is a floor hit where the ray met the floor);
+   to the floor, z = 0: a glossy floor's mirror image is a floor hit where the ray met the floor;
+   with ``band.floor_clears`` false endpoints below the band are dropped here: no floor hit, no ray);
    endpoints at or below the band top cast a free-space ray on the ground plane from the camera cell
    towards the endpoint, stopping short of the endpoint cell (``raytrace.py``); beyond the clear range
    the ray is clipped at the clear range and clears its last cell too. Rays are traced once per

@@ -3,31 +3,21 @@ setting it becomes a floor hit where its ray met the floor, and clears nothing b
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
 from glareguard.errors import ConfigError
 from glareguard.services.fusion.engine import CostmapEngine
 
-from .helpers import TINY, level_pose, single_pixel, small_settings
+from .helpers import (
+    TINY,
+    floor_ahead_pose,
+    kernels_agree_and_differ_from,
+    p_on_axis,
+    single_pixel,
+    small_settings,
+)
 from .test_kernels import _frames
-
-PITCH = -math.atan2(0.5, 2.0)  # the central ray from 0.5 m high meets the floor 2 m ahead
-
-
-def _down_pose() -> np.ndarray:
-    t = level_pose(0.0, 0.0, 0.5)
-    c, s = math.cos(PITCH), math.sin(PITCH)
-    t[:3, :3] = t[:3, :3] @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]], float)
-    return t
-
-
-def _p_at(engine: CostmapEngine, x_m: float, p: np.ndarray) -> float:
-    ox, oy = engine.grid.origin_xy_m
-    res = engine.grid.resolution_m
-    return float(p[math.floor((0.0 - oy) / res), math.floor((x_m - ox) / res)])
 
 
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
@@ -36,39 +26,34 @@ def test_a_mirror_point_is_a_floor_hit_where_its_ray_met_the_floor(backend: str)
     ones = np.ones(TINY.shape, np.float32)
     paper = CostmapEngine(small_settings(), TINY, backend=backend)
     clip = CostmapEngine(small_settings("band.mirror_below_m=0.05"), TINY, backend=backend)
-    sp = paper.update(depth, _down_pose(), ones)
-    sc = clip.update(depth, _down_pose(), ones)
+    sp = paper.update(depth, floor_ahead_pose(), ones)
+    sc = clip.update(depth, floor_ahead_pose(), ones)
     # the paper's rule: a floor hit 2.91 m out, and the ray clears everything before it
-    assert _p_at(paper, 2.91, sp.occupancy_prob) == pytest.approx(0.425)
-    assert _p_at(paper, 2.5, sp.occupancy_prob) == pytest.approx(0.425)
+    assert p_on_axis(paper, 2.91, sp.occupancy_prob) == pytest.approx(0.425)
+    assert p_on_axis(paper, 2.5, sp.occupancy_prob) == pytest.approx(0.425)
     # clipped: the floor hit is where the ray met the floor (2.0 m); nothing beyond it is touched
-    assert _p_at(clip, 2.01, sc.occupancy_prob) == pytest.approx(0.425)
-    assert _p_at(clip, 1.5, sc.occupancy_prob) == pytest.approx(0.425)
+    assert p_on_axis(clip, 2.01, sc.occupancy_prob) == pytest.approx(0.425)
+    assert p_on_axis(clip, 1.5, sc.occupancy_prob) == pytest.approx(0.425)
     for x in (2.2, 2.5, 2.91):
-        assert _p_at(clip, x, sc.occupancy_prob) == 0.5
+        assert p_on_axis(clip, x, sc.occupancy_prob) == 0.5
 
 
 def test_points_above_the_clip_depth_are_unchanged() -> None:
     depth = single_pixel(2.02)  # 1 cm below the floor: floor noise, not a mirror image
     ones = np.ones(TINY.shape, np.float32)
-    a = CostmapEngine(small_settings(), TINY).update(depth, _down_pose(), ones)
-    b = CostmapEngine(small_settings("band.mirror_below_m=0.05"), TINY).update(depth, _down_pose(), ones)
+    a = CostmapEngine(small_settings(), TINY).update(depth, floor_ahead_pose(), ones)
+    b = CostmapEngine(small_settings("band.mirror_below_m=0.05"), TINY).update(
+        depth, floor_ahead_pose(), ones
+    )
     np.testing.assert_array_equal(a.occupancy_prob, b.occupancy_prob)
 
 
 @pytest.mark.parametrize("method", ["drm_rgf", "validity_gating", "spatial_median"])
 def test_numba_and_numpy_identical_with_mirror_clip(method: str) -> None:
     cfg = small_settings("band.mirror_below_m=0.05", "ranges.mark_range_m=4.0", "ranges.clear_range_m=4.5")
-    a = CostmapEngine(cfg, TINY, method=method, backend="numba")
-    b = CostmapEngine(cfg, TINY, method=method, backend="numpy")
-    plain = CostmapEngine(small_settings("ranges.mark_range_m=4.0", "ranges.clear_range_m=4.5"), TINY, method)
-    differs = False
-    for depth, rel, pose in _frames(11, 12):
-        sa, sb, sp = a.update(depth, pose, rel), b.update(depth, pose, rel), plain.update(depth, pose, rel)
-        np.testing.assert_array_equal(sa.occupancy_prob, sb.occupancy_prob)
-        np.testing.assert_array_equal(sa.state, sb.state)
-        differs |= not np.array_equal(sa.occupancy_prob, sp.occupancy_prob)
-    assert differs  # these frames do hold mirror points: the comparison is not of two paper rules
+    plain = small_settings("ranges.mark_range_m=4.0", "ranges.clear_range_m=4.5")
+    # these frames do hold mirror points: the comparison is not of two paper rules
+    assert kernels_agree_and_differ_from(cfg, plain, method, _frames(11, 12))
 
 
 @pytest.mark.parametrize("bad", ["0", "-0.1"])

@@ -60,8 +60,10 @@ class _RobotFeed:
 
 def _take_one(sub: Subscription | None) -> tuple[Sample | None, Subscription | None]:
     """A preview subscription's newest sample, if one came, and the subscription (None once closed)."""
-    sample = sub.try_recv() if sub is not None else None
-    if sample is None or sub is None:
+    if sub is None:
+        return None, None
+    sample = sub.try_recv()
+    if sample is None:
         return None, sub
     sub.close()
     return sample, None

@@ -5,7 +5,7 @@ Each material is one row of ``MATERIALS`` (float64), read by the numba kernels b
 ``R, G, B``      diffuse albedo in [0, 1]
 ``KS``           specular strength (Phong), scaled per glare level for floors
 ``SHININESS``    Phong exponent; a low exponent is a broad, wet-looking lobe
-``TEXTURE``      0 plain, 1 square tiles with grout, 2 epoxy speckle, 3 wood grain, 4 carton
+``TEXTURE``      0 plain, 1 square tiles with grout, 2 epoxy speckle, 3 wood grain, 4 carton, 5 cloth
 ``IR_ALBEDO``    how much of the projected IR pattern comes back (dark fabric ~0.3)
 ``GLOSSY``       1 for surfaces whose mirror image of lights confuses the stereo matcher
 """
@@ -30,6 +30,8 @@ GLASS = 10
 WINDOW = 11
 METAL = 12
 PLANT = 13
+CLOTH_BLUE = 14
+CLOTH_WHITE = 15
 
 MATERIAL_NAMES: tuple[str, ...] = (
     "floor_epoxy",
@@ -46,6 +48,8 @@ MATERIAL_NAMES: tuple[str, ...] = (
     "window",
     "metal",
     "plant",
+    "cloth_blue",
+    "cloth_white",
 )
 
 # fmt: off
@@ -66,6 +70,8 @@ MATERIALS = np.array(
         [1.00, 1.00, 1.00, 0.00, 1.0, 0.0, 0.00, 0.0],  # window opening: bright sky, no IR return
         [0.50, 0.52, 0.55, 0.60, 50.0, 0.0, 0.80, 0.0],  # brushed metal frame
         [0.20, 0.45, 0.18, 0.02, 4.0, 0.0, 0.90, 0.0],  # plant
+        [0.10, 0.55, 0.72, 0.02, 4.0, 5.0, 0.90, 0.0],  # blue mottled tablecloth (table-top scenes)
+        [0.92, 0.92, 0.90, 0.03, 4.0, 5.0, 1.00, 0.0],  # white sheet (table-top scenes)
     ],
     dtype=np.float64,
 )

@@ -1,7 +1,8 @@
 """Analytic ray casting of a ``Scene`` from a pinhole camera (numba, one core).
 
-Primitives: axis-aligned boxes (slab test), vertical cylinders with caps, thin glass slabs, the floor
-(z = 0) and the ceiling plane. Each primitive's projected bounding box is binned into 16 x 16 pixel
+Primitives: axis-aligned boxes (slab test), vertical cylinders with caps, thin glass slabs, glass
+vertical cylinders (bottles and jars: hollow, so the IR pattern passes through), the floor (z = 0) and
+the ceiling plane. Each primitive's projected bounding box is binned into 16 x 16 pixel
 tiles once per frame, so a pixel tests only the few primitives that can cover it.
 
 Rays are parametrised by camera depth: the direction is ``R @ [(u - cx) / fx, (v - cy) / fy, 1]``, so the
@@ -91,20 +92,23 @@ def _bin_tiles(
     boxes: np.ndarray,
     cyls: np.ndarray,
     glass: np.ndarray,
+    glass_cyls: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per tile, the indices of primitives whose projected bounds touch it (CSR: start, indices)."""
     tw = (width + TILE - 1) // TILE
     th = (height + TILE - 1) // TILE
     nb, nc, ng = boxes.shape[0], cyls.shape[0], glass.shape[0]
-    n = nb + nc + ng
+    n = nb + nc + ng + glass_cyls.shape[0]
     rect = np.empty((n, 4), np.int64)  # tile x0, y0, x1, y1 inclusive; x0 > x1 = not visible
     for p in range(n):
         if p < nb:
             b = _prim_bounds(boxes, 0, p)
         elif p < nb + nc:
             b = _prim_bounds(cyls, 1, p - nb)
-        else:
+        elif p < nb + nc + ng:
             b = _prim_bounds(glass, 0, p - nb - nc)
+        else:
+            b = _prim_bounds(glass_cyls, 1, p - nb - nc - ng)
         umin, vmin, umax, vmax = _INF, _INF, -_INF, -_INF
         n_front, n_behind = 0, 0
         for c in range(8):
@@ -287,6 +291,7 @@ def cast(
     cyls: np.ndarray,
     cyl_mat: np.ndarray,
     glass: np.ndarray,
+    glass_cyls: np.ndarray,
     floor_mat: int,
     ceil_z: float,
     room: np.ndarray,
@@ -305,9 +310,9 @@ def cast(
     field_seed: int,
 ) -> None:
     """Fill the output buffers (see ``RayHits``) for camera position ``o`` and rotation ``rot``."""
-    start, idx = _bin_tiles(o, rot, fx, fy, cx, cy, width, height, boxes, cyls, glass)
+    start, idx = _bin_tiles(o, rot, fx, fy, cx, cy, width, height, boxes, cyls, glass, glass_cyls)
     tw = (width + TILE - 1) // TILE
-    nb, nc = boxes.shape[0], cyls.shape[0]
+    nb, nc, ng = boxes.shape[0], cyls.shape[0], glass.shape[0]
     ox, oy, oz = o[0], o[1], o[2]
     for v in range(height):
         yc = (v - cy) / fy
@@ -329,7 +334,7 @@ def cast(
                 t = (ceil_z - oz) / dz
                 if t > _EPS:
                     best, bmat, nx, ny, nz = t, M.CEILING, 0.0, 0.0, -1.0
-            gbest, gface = _INF, -1
+            gbest, gx, gy, gz = _INF, 0.0, 0.0, 0.0
             tile = (v // TILE) * tw + (u // TILE)
             for j in range(start[tile], start[tile + 1]):
                 p = idx[j]
@@ -357,10 +362,29 @@ def cast(
                             hy = oy + t * dy - cyls[k, 1]
                             hn = np.sqrt(hx * hx + hy * hy)
                             nx, ny, nz = hx / hn, hy / hn, 0.0
-                else:
+                elif p < nb + nc + ng:
                     t, f = _hit_box(ox, oy, oz, dx, dy, dz, glass, p - nb - nc)
                     if t < gbest:
-                        gbest, gface = t, f
+                        gbest, gx, gy, gz = t, 0.0, 0.0, 0.0
+                        s = 1.0 if (f & 1) else -1.0
+                        if f // 2 == 0:
+                            gx = s
+                        elif f // 2 == 1:
+                            gy = s
+                        else:
+                            gz = s
+                else:
+                    k = p - nb - nc - ng
+                    t, f = _hit_cyl(ox, oy, oz, dx, dy, dz, glass_cyls, k)
+                    if t < gbest:
+                        gbest = t
+                        if f == 1:
+                            gx, gy, gz = 0.0, 0.0, 1.0
+                        else:
+                            hx = ox + t * dx - glass_cyls[k, 0]
+                            hy = oy + t * dy - glass_cyls[k, 1]
+                            hn = np.sqrt(hx * hx + hy * hy)
+                            gx, gy, gz = hx / hn, hy / hn, 0.0
             if best >= _INF or best > max_depth:
                 depth_gt[v, u] = 0.0
                 depth_opaque[v, u] = 0.0
@@ -378,14 +402,6 @@ def cast(
             if gbest < best:
                 depth_gt[v, u] = gbest
                 material[v, u] = M.GLASS
-                gx, gy, gz = 0.0, 0.0, 0.0
-                s = 1.0 if (gface & 1) else -1.0
-                if gface // 2 == 0:
-                    gx = s
-                elif gface // 2 == 1:
-                    gy = s
-                else:
-                    gz = s
                 glass_normal[v, u, 0], glass_normal[v, u, 1], glass_normal[v, u, 2] = gx, gy, gz
                 dot = rdx * gx + rdy * gy + rdz * gz
                 px, py, pz = ox + gbest * dx, oy + gbest * dy, oz + gbest * dz

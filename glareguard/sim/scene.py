@@ -1,4 +1,5 @@
-"""The geometry of one simulated indoor scene: boxes, vertical cylinders, glass slabs, lights, windows.
+"""The geometry of one simulated indoor scene: boxes, vertical cylinders, glass slabs and glass
+cylinders, lights, windows.
 
 Everything is axis-aligned in the world frame (z up, floor z = 0) so the ray caster can intersect it
 analytically. Glass panes are thin boxes kept apart from the opaque boxes: they are solid obstacles for
@@ -23,6 +24,7 @@ class Scene:
       ``boxes`` (N, 6) ``[xmin, ymin, zmin, xmax, ymax, zmax]`` with ``box_material`` int32 (N,);
       ``cylinders`` (M, 5) ``[cx, cy, radius, zmin, zmax]`` with ``cylinder_material`` int32 (M,);
       ``glass`` (G, 6) glass panes as thin boxes;
+      ``glass_cylinders`` (J, 5) ``[cx, cy, radius, zmin, zmax]`` hollow glass bottles and jars (default none);
       ``lights`` (L, 3) ceiling LED positions; ``windows`` (K, 6) window openings (emissive, part of a wall);
       ``sun_dir`` (3,) unit vector from a surface towards the sun (z > 0).
     """
@@ -41,6 +43,7 @@ class Scene:
     windows: npt.NDArray[np.float64]
     sun_dir: npt.NDArray[np.float64]
     start_xy_m: tuple[float, float] = (0.0, 0.0)
+    glass_cylinders: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 5)))
     _occ_cache: dict[tuple[float, float, float], tuple[npt.NDArray[np.bool_], tuple[float, float]]] = field(
         default_factory=dict, repr=False
     )
@@ -85,12 +88,12 @@ class Scene:
             for b in solids:
                 if b[5] > z0 and b[2] < z1:
                     mark_rect(b[0], b[1], b[3], b[4])
-        if len(self.cylinders):
+        if len(self.cylinders) or len(self.glass_cylinders):
             yy, xx = np.mgrid[0:rows, 0:cols]
             xc = origin[0] + (xx + 0.5) * resolution_m
             yc = origin[1] + (yy + 0.5) * resolution_m
             half_diag = resolution_m * np.sqrt(0.5)
-            for cx, cy, r, cz0, cz1 in self.cylinders:
+            for cx, cy, r, cz0, cz1 in np.concatenate([self.cylinders.reshape(-1, 5), self.glass_cylinders]):
                 if cz1 > z0 and cz0 < z1:
                     occ |= (xc - cx) ** 2 + (yc - cy) ** 2 <= (r + half_diag * 0.5) ** 2
         self._occ_cache[key] = (occ, origin)
@@ -124,8 +127,8 @@ class Scene:
             dy = np.maximum(np.maximum(solids[:, 1] - y_m, y_m - solids[:, 4]), 0.0)
             if np.any(low & (dx * dx + dy * dy < radius_m * radius_m)):
                 return True
-        if len(self.cylinders):
-            c = self.cylinders
+        if len(self.cylinders) or len(self.glass_cylinders):
+            c = np.concatenate([self.cylinders.reshape(-1, 5), self.glass_cylinders])
             d2 = (c[:, 0] - x_m) ** 2 + (c[:, 1] - y_m) ** 2
             if np.any((c[:, 3] < 2.0) & (d2 < (c[:, 2] + radius_m) ** 2)):
                 return True

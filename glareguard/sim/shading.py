@@ -59,6 +59,12 @@ def _albedo(
     if tex == 4:  # carton: blotchy
         k = 0.9 + 0.1 * hash01(int(np.floor(px * 20.0)), int(np.floor((py + pz) * 20.0)), seed)
         return r * k, g * k, b * k
+    if tex == 5:  # cloth: cloudy blotches a few cm across over a fine weave
+        k = 0.78 + 0.22 * _fsin(px * 23.0 + 2.0 * _fsin(py * 17.0)) * _fsin(
+            py * 19.0 + 1.7 * _fsin(px * 13.0)
+        )
+        k += 0.06 * hash01(int(np.floor(px * 400.0)), int(np.floor(py * 400.0)), seed)
+        return r * k, g * k, b * k
     return r, g, b
 
 
@@ -164,6 +170,7 @@ def shade(
     sun: float,
     gloss: float,
     ambient: float,
+    glass_wall: float,
     exposure: float,
     seed: int,
     frame: int,
@@ -173,6 +180,10 @@ def shade(
     lum_out: np.ndarray,
 ) -> None:
     """Write ``rgb`` uint8 (H, W, 3) and the cue fields ``spec_out`` / ``sun_out`` (float32, (H, W)).
+
+    ``glass_wall`` darkens what is seen through glass by ``exp(-glass_wall (1 / cos i - 1))``: the walls
+    of a hollow bottle are crossed at a slant near its silhouette, which draws the dark outline that
+    makes a bottle visible (0 for panes: no change at any angle).
 
     ``lum_out[0]`` receives the mean linear luminance (clipped at 2 per pixel so highlights do not
     dominate): the auto-exposure of the next frame is derived from it."""
@@ -272,6 +283,9 @@ def shade(
                     )
                     cosi = abs(dot)
                     fres = 0.04 + 0.96 * (1.0 - cosi) ** 5
+                    if glass_wall > 0.0:
+                        wall = np.exp(-glass_wall * (1.0 / max(cosi, 0.05) - 1.0))
+                        cr, cg, cb = cr * wall, cg * wall, cb * wall
                     tr, tg, tb = table[M.GLASS, M.R], table[M.GLASS, M.G], table[M.GLASS, M.B]
                     env = 0.45 * (ambient + 0.5 * win)
                     cr = cr * tr * (1.0 - fres) + fres * env + gspec

@@ -30,6 +30,7 @@ RANGE_MIN_M = 0.17
 RANGE_MAX_M = 10.0
 _MAX_LIGHTS = 6
 AE_TARGET = 0.3  # mean linear luminance the RGB auto-exposure aims for
+_CATEGORIES = (*SCENES, "tabletop")  # the navigation scenes, then the table-top training scenes
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,7 @@ class Simulator:
     ) -> None:
         if glare not in GLARE_LEVELS:
             raise InputError(f"unknown glare level {glare!r}; choose one of {', '.join(GLARE_LEVELS)}")
-        if scene.category not in SCENES:
+        if scene.category not in _CATEGORIES:
             raise InputError(f"unknown scene category {scene.category!r}")
         if seed < 0:
             raise InputError(f"seed must be >= 0, got {seed}")
@@ -118,7 +119,12 @@ class Simulator:
         """Start the sequence again: fresh artifact state from the seed; frame index 0."""
         h, w = self.intrinsics.height, self.intrinsics.width
         rng = np.random.default_rng(
-            [self.seed, self.scene.seed, GLARE_LEVELS.index(self.glare), SCENES.index(self.scene.category)]
+            [
+                self.seed,
+                self.scene.seed,
+                GLARE_LEVELS.index(self.glare),
+                _CATEGORIES.index(self.scene.category),
+            ]
         )
         self._rng = rng
         scale = h / 480.0
@@ -178,6 +184,7 @@ class Simulator:
             sc.cylinders,
             sc.cylinder_material,
             sc.glass,
+            np.ascontiguousarray(sc.glass_cylinders, dtype=np.float64).reshape(-1, 5),
             sc.floor_material,
             sc.ceiling_z_m,
             self._room,
@@ -208,7 +215,7 @@ class Simulator:
         args = (
             o, np.ascontiguousarray(T[:3, 2]), hits.depth_gt, hits.depth_opaque, hits.material,
             hits.opaque_material, hits.point, hits.normal, hits.glass_normal, hits.ray, M.MATERIALS, lights,
-            sc.windows, sc.sun_dir, pr.led, pr.window, pr.sun, pr.gloss, pr.ambient,
+            sc.windows, sc.sun_dir, pr.led, pr.window, pr.sun, pr.gloss, pr.ambient, pr.glass_wall,
         )  # fmt: skip
         if self._exposure is None:
             # First frame of a sequence: meter the scene once, as the camera's auto-exposure would.

@@ -52,6 +52,7 @@ class GlareProfile:
     sun: float = 0.0  # direct sun through windows
     gloss: float = 0.3  # multiplier of the glossy materials' specular strength (polish, wetness)
     ambient: float = 0.35
+    glass_wall: float = 0.0  # darkening of the view through glass at slant incidence (shading.py)
     # Base noise (noise.py).
     subpixel: float = 0.08  # stereo matching RMS error in px
     quant_px: float = 1.0 / 32.0  # disparity quantisation step
@@ -205,10 +206,19 @@ _SCENE_TWEAKS: dict[tuple[str, str], dict[str, object]] = {
 }
 
 
+# Table-top training scenes (``glareguard.sim.tabletop``): at 0.5-0.9 m a bottle's hollow glass
+# transmits the pattern over most of its area (see-through depth a few cm too far) and loses it over
+# much of the rest (holes), as the real D435 frames of transparent objects show, at every level; no
+# room-scale mirror images (the room is small and lit).
+_TABLETOP: dict[str, object] = {"glass_see": 0.5, "glass_hole": 0.3, "glass_mirror": 0.0, "glass_wall": 0.3}
+
+
 def glare_profile(scene: str, level: str) -> GlareProfile:
     """The profile of ``scene`` at ``level`` (L0, L1, L2)."""
     if level not in GLARE_LEVELS:
         raise InputError(f"unknown glare level {level!r}; choose one of {', '.join(GLARE_LEVELS)}")
     prof = _BASE[level]
+    if scene == "tabletop":
+        return replace(prof, **_TABLETOP)  # type: ignore[arg-type]
     tweak = _SCENE_TWEAKS.get((scene, level))
     return replace(prof, **tweak) if tweak else prof  # type: ignore[arg-type]

@@ -58,6 +58,7 @@ def _cast(sc: Scene, pitch_deg: float = 0.0, x_m: float = 1.0) -> RayHits:
         sc.cylinders,
         sc.cylinder_material,
         sc.glass,
+        sc.glass_cylinders,
         sc.floor_material,
         sc.ceiling_z_m,
         room,
@@ -90,6 +91,25 @@ def test_wall_and_floor_depth_exact() -> None:
     assert hits.point[25, 20, 2] == pytest.approx(0.0, abs=1e-6)
     # The floor is glossy: its mirror image lies beyond the floor point (reflected path to the ceiling).
     assert hits.depth_mirror[25, 20] > hits.depth_gt[25, 20]
+
+
+def test_glass_cylinder_is_seen_through_with_a_curved_normal() -> None:
+    # A bottle of radius 0.1 m centred 1.5 m ahead on the optical axis (camera at x = 1, y = 2).
+    sc = dataclasses.replace(_room(False, False), glass_cylinders=np.array([[2.5, 2.0, 0.1, 0.0, 1.0]]))
+    hits = _cast(sc)
+    assert hits.material[15, 20] == M.GLASS
+    assert hits.depth_gt[15, 20] == pytest.approx(1.4, abs=1e-5)  # the near side of the bottle
+    assert hits.depth_opaque[15, 20] == pytest.approx(3.0, abs=1e-5)  # the wall, through the bottle
+    assert hits.opaque_material[15, 20] == M.WALL
+    assert hits.glass_normal[15, 20].tolist() == pytest.approx([-1.0, 0.0, 0.0], abs=1e-6)
+    # Off-centre columns see the side: the normal turns towards +-y, as on a real bottle's rim.
+    cols = [u for u in range(W) if hits.material[15, u] == M.GLASS]
+    assert len(cols) >= 3
+    assert hits.glass_normal[15, cols[0], 1] > 0.3 and hits.glass_normal[15, cols[-1], 1] < -0.3
+    # A glass cylinder is a solid for the robot and the reference map.
+    assert sc.collides(2.5, 2.0, 0.05)
+    occ, origin = sc.reference_occupancy(0.05)
+    assert occ[int((2.0 - origin[1]) / 0.05), int((2.5 - origin[0]) / 0.05)]
 
 
 def test_glass_in_front_of_wall() -> None:

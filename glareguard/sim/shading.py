@@ -181,9 +181,9 @@ def shade(
 ) -> None:
     """Write ``rgb`` uint8 (H, W, 3) and the cue fields ``spec_out`` / ``sun_out`` (float32, (H, W)).
 
-    ``glass_wall`` darkens what is seen through glass by ``exp(-glass_wall (1 / cos i - 1))``: the walls
-    of a hollow bottle are crossed at a slant near its silhouette, which draws the dark outline that
-    makes a bottle visible (0 for panes: no change at any angle).
+    ``glass_wall`` > 0 shades glass as hollow bottles: what lies behind is darkened by
+    ``exp(-glass_wall (1 / cos i - 1))`` (walls crossed at a slant near the silhouette), under a haze
+    of the lit room and with a dark rim line: the cues that make a real bottle visible. 0 for panes.
 
     ``lum_out[0]`` receives the mean linear luminance (clipped at 2 per pixel so highlights do not
     dominate): the auto-exposure of the next frame is derived from it."""
@@ -283,11 +283,18 @@ def shade(
                     )
                     cosi = abs(dot)
                     fres = 0.04 + 0.96 * (1.0 - cosi) ** 5
-                    if glass_wall > 0.0:
-                        wall = np.exp(-glass_wall * (1.0 / max(cosi, 0.05) - 1.0))
-                        cr, cg, cb = cr * wall, cg * wall, cb * wall
-                    tr, tg, tb = table[M.GLASS, M.R], table[M.GLASS, M.G], table[M.GLASS, M.B]
                     env = 0.45 * (ambient + 0.5 * win)
+                    if glass_wall > 0.0:
+                        # A hollow bottle has four surfaces (a haze of the bright room over what lies
+                        # behind), walls crossed at a slant near its silhouette, and a thin dark line
+                        # where the rim refracts the view away from the lights.
+                        wall = np.exp(-glass_wall * (1.0 / max(cosi, 0.05) - 1.0))
+                        if cosi < 0.12:
+                            wall *= 0.3
+                        cr, cg, cb = cr * wall, cg * wall, cb * wall
+                        fres = 0.12 + 0.88 * (1.0 - cosi) ** 5
+                        env = 0.5 * (ambient + led + win) * (0.35 if cosi < 0.12 else 1.0)
+                    tr, tg, tb = table[M.GLASS, M.R], table[M.GLASS, M.G], table[M.GLASS, M.B]
                     cr = cr * tr * (1.0 - fres) + fres * env + gspec
                     cg = cg * tg * (1.0 - fres) + fres * env * 1.02 + gspec
                     cb = cb * tb * (1.0 - fres) + fres * env * 1.05 + gspec

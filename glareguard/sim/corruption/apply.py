@@ -115,6 +115,7 @@ def corrupt(
                     pane_field[v, u],
                     params[P.P_GLASS_MIRROR],
                     params[P.P_GLASS_REACH],
+                    params[P.P_GLASS_GAP],
                 )
                 if zs == 0.0:
                     c = 8
@@ -130,7 +131,7 @@ def corrupt(
             elif m == M.WINDOW:
                 # A window is glass to the outdoors: the pattern leaves (no return) or the sky saturates it.
                 zs = glass_return(
-                    z, 0.0, 0.0, 0.0, a, b, params[P.P_GLASS_SEE], params[P.P_GLASS_HOLE], 1e30, 1.0, 0.0, 0.0
+                    z, 0.0, 0.0, 0.0, a, b, params[P.P_GLASS_SEE], params[P.P_GLASS_HOLE], 1e30, 1.0, 0.0, 0.0, 1e30
                 )
                 if zs == 0.0:
                     c = 9 if params[P.P_SUN_HOLE] < 1e3 and sun_on > 0.0 else 8

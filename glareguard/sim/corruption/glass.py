@@ -7,6 +7,9 @@ reflected path (a mirror image behind the pane). Smudges, decals and frosting ma
 own depth. Which of these applies is decided by a smooth image-space field (``lf``), so the regions are
 coherent and drift with the viewpoint.
 
+Behind curved glass (a bottle, ``gap``) the refracted pattern only matches where the surface behind is
+close: see-through depth a few centimetres too far low on a bottle, holes where it looks far past it.
+
 Where a pane has a dark or distant space behind it, its reflection outshines what lies behind and the
 matcher locks onto the mirror image of the room in front of it (the reflected path to the first object
 it meets), as long as that object is near enough for the projector's reflected dots to outshine the
@@ -41,12 +44,17 @@ def glass_return(
     pane: float,
     mirror: float,
     reach: float,
+    gap: float,
 ) -> float:
     """Depth the D435 reports for a pixel whose first surface is glass (0 = hole)."""
     glint = spec * (0.4 + 1.2 * lf2) > refl_t
     if z_mirror > 0.0 and (glint or in_mirror_patch(z_pane, z_mirror, pane, mirror, reach)):
         return z_mirror
     if lf < see:
+        # Through a curved bottle the pattern is refracted on its way to the surface behind and back:
+        # the farther that surface, the more the two views' dots disagree, until nothing matches.
+        if z_behind - z_pane > gap * (0.6 + 0.8 * lf2):
+            return 0.0
         return z_behind
     if lf < see + hole:
         return 0.0

@@ -38,8 +38,9 @@ GLARE_LEVELS: tuple[str, ...] = ("L0", "L1", "L2")
     P_MAX_OFFSET,
     P_GLASS_MIRROR,
     P_GLASS_REACH,
+    P_GLASS_GAP,
     N_PARAMS,
-) = range(20)
+) = range(21)
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,7 @@ class GlareProfile:
     glass_refl_t: float = 9.0
     glass_mirror: float = 0.0  # pane-field threshold: the share of pane area that mirrors the room
     glass_mirror_reach_m: float = 2.5  # mirror images at most this much deeper than the pane
+    glass_gap_m: float = 1e30  # see-through only this close behind curved glass, else a hole (glass.py)
     # Sunlight (sunlight.py).
     sun_hole_t: float = 9.0
     speckle_p: float = 0.0
@@ -100,6 +102,7 @@ class GlareProfile:
         a[P_GLOSSY_GAIN] = self.glossy_gain
         a[P_MAX_OFFSET] = self.max_offset_px
         a[P_GLASS_MIRROR], a[P_GLASS_REACH] = self.glass_mirror, self.glass_mirror_reach_m
+        a[P_GLASS_GAP] = self.glass_gap_m
         return a
 
 
@@ -207,10 +210,16 @@ _SCENE_TWEAKS: dict[tuple[str, str], dict[str, object]] = {
 
 
 # Table-top training scenes (``glareguard.sim.tabletop``): at 0.5-0.9 m a bottle's hollow glass
-# transmits the pattern over most of its area (see-through depth a few cm too far) and loses it over
-# much of the rest (holes), as the real D435 frames of transparent objects show, at every level; no
-# room-scale mirror images (the room is small and lit).
-_TABLETOP: dict[str, object] = {"glass_see": 0.5, "glass_hole": 0.3, "glass_mirror": 0.0, "glass_wall": 0.3}
+# transmits the pattern where the cloth is close behind it (see-through depth a few cm too far, low on
+# a bottle and on lying ones) and loses it where the cloth is far behind (holes on the upper part), as
+# the real D435 frames of transparent objects show, at every level; no room-scale mirror images.
+_TABLETOP: dict[str, object] = {
+    "glass_see": 0.85,
+    "glass_hole": 0.1,
+    "glass_mirror": 0.0,
+    "glass_gap_m": 0.08,
+    "glass_wall": 0.3,
+}
 
 
 def glare_profile(scene: str, level: str) -> GlareProfile:

@@ -78,20 +78,34 @@ def test_spike_depth_error_does_not_depend_on_resolution(exponent: float) -> Non
     assert depths[1] == pytest.approx(depths[0], rel=1e-9)
 
 
+NO_GAP = 1e30  # panes: no gap rule
+
+
 def test_glass_return_modes() -> None:
     # Reflection wins when the glint is bright; else see-through where lf < see; hole next; else the pane.
     # The last two arguments: the pane field 0.8 above the mirror share 0.3, so no mirror patch.
-    assert glass_return(2.0, 5.0, 4.0, 10.0, 0.9, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0) == 4.0
-    assert glass_return(2.0, 5.0, 4.0, 0.0, 0.1, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0) == 5.0
-    assert glass_return(2.0, 5.0, 4.0, 0.0, 0.4, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0) == 0.0
-    assert glass_return(2.0, 5.0, 4.0, 0.0, 0.9, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0) == 2.0
+    assert glass_return(2.0, 5.0, 4.0, 10.0, 0.9, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0, NO_GAP) == 4.0
+    assert glass_return(2.0, 5.0, 4.0, 0.0, 0.1, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0, NO_GAP) == 5.0
+    assert glass_return(2.0, 5.0, 4.0, 0.0, 0.4, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0, NO_GAP) == 0.0
+    assert glass_return(2.0, 5.0, 4.0, 0.0, 0.9, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0, NO_GAP) == 2.0
     # Inside a mirror patch (field below the share) the mirror image wins over every other mode.
     for lf in (0.1, 0.4, 0.9):
-        assert glass_return(2.0, 5.0, 4.0, 0.0, lf, 0.5, 0.3, 0.2, 1.0, 0.2, 0.3, 9.0) == 4.0
+        assert glass_return(2.0, 5.0, 4.0, 0.0, lf, 0.5, 0.3, 0.2, 1.0, 0.2, 0.3, 9.0, NO_GAP) == 4.0
     # ... but not a mirror image 2.0 m behind the pane, beyond a reach of 1.5 m: see-through then
-    assert glass_return(2.0, 5.0, 4.0, 0.0, 0.1, 0.5, 0.3, 0.2, 1.0, 0.2, 0.3, 1.5) == 5.0
+    assert glass_return(2.0, 5.0, 4.0, 0.0, 0.1, 0.5, 0.3, 0.2, 1.0, 0.2, 0.3, 1.5, NO_GAP) == 5.0
     # ... unless there is no mirror image (the reflected ray left the room within range: 0).
-    assert glass_return(2.0, 5.0, 0.0, 0.0, 0.9, 0.5, 0.3, 0.2, 1.0, 0.2, 0.3, 9.0) == 2.0
+    assert glass_return(2.0, 5.0, 0.0, 0.0, 0.9, 0.5, 0.3, 0.2, 1.0, 0.2, 0.3, 9.0, NO_GAP) == 2.0
+
+
+def test_glass_return_behind_curved_glass_sees_through_only_near_surfaces() -> None:
+    # A bottle at 0.60 m: the cloth 4 cm behind reads through (too far); 30 cm behind is a hole.
+    args = (0.0, 0.0, 0.1, 0.5, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0, 0.08)
+    assert glass_return(0.60, 0.64, *args) == 0.64
+    assert glass_return(0.60, 0.90, *args) == 0.0
+    # The threshold varies with the second field between 0.6 and 1.4 times the gap.
+    near = (0.0, 0.0, 0.1, 0.0, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0, 0.08)
+    far = (0.0, 0.0, 0.1, 1.0, 0.3, 0.2, 1.0, 0.8, 0.3, 9.0, 0.08)
+    assert glass_return(0.60, 0.66, *near) == 0.0 and glass_return(0.60, 0.66, *far) == 0.66
 
 
 def test_specular_and_sun_effects() -> None:

@@ -131,8 +131,9 @@ def corrupt(
             elif m == M.WINDOW:
                 # A window is glass to the outdoors: the pattern leaves (no return) or the sky saturates it.
                 zs = glass_return(
-                    z, 0.0, 0.0, 0.0, a, b, params[P.P_GLASS_SEE], params[P.P_GLASS_HOLE], 1e30, 1.0, 0.0, 0.0, 1e30
-                )
+                    z, 0.0, 0.0, 0.0, a, b, params[P.P_GLASS_SEE], params[P.P_GLASS_HOLE],
+                    1e30, 1.0, 0.0, 0.0, 1e30,
+                )  # fmt: skip
                 if zs == 0.0:
                     c = 9 if params[P.P_SUN_HOLE] < 1e3 and sun_on > 0.0 else 8
             if c == 0 and zs == z:

@@ -4,8 +4,8 @@ The corpus is a folder of TUM-layout recordings with ``splits.json`` (``{"train"
 "test": [...]}``: a sequence-level split). Every sequence is cached first (``cache.py``: inputs at
 320x240, multi-view D*, targets). Training samples random frames (optionally random crops whose sides
 are multiples of 16) from the training sequences; each epoch ends with a validation pass over full
-320x240 frames, which picks tau_R by the best F1 of 1 - R for corrupted pixels and keeps the best
-checkpoint by validation AUPRC. ``last.pt`` is written every epoch and ``--resume`` continues from it
+320x240 frames of the validation sequences outside ``truth_scenes``, which picks tau_R by the best F1
+of 1 - R for corrupted pixels and keeps the best checkpoint by validation AUPRC. ``last.pt`` is written every epoch and ``--resume`` continues from it
 (model, optimiser, scheduler and random state).
 """
 
@@ -72,6 +72,10 @@ class TrainSettings(BaseModel):
     in_channels: int = Field(default=5, ge=4, le=5)
     target: Literal["soft", "binary"] = "soft"
     reference: Literal["multiview", "temporal", "truth"] = "multiview"
+    # Recordings whose info.yaml names one of these scenes are labelled by their clean depth instead:
+    # see-through depth is consistent across views, so no multi-view reference calls it wrong
+    # (docs/model.md, "Table-top scenes"). Only simulated recordings carry clean depth.
+    truth_scenes: tuple[str, ...] = ("tabletop",)
     multiview: MultiViewSettings = MultiViewSettings()
     seed: int = 0
     threads: int = Field(default=2, ge=1)
@@ -81,16 +85,35 @@ class TrainSettings(BaseModel):
     depth_clip_m: float = 10.0
 
 
+def sequence_reference(path: Path, settings: TrainSettings) -> Literal["multiview", "temporal", "truth"]:
+    """The reference that labels the recording at ``path``: ``truth`` for ``settings.truth_scenes``."""
+    from glareguard.recording import read_recording
+
+    if settings.truth_scenes and read_recording(path).info.get("scene") in settings.truth_scenes:
+        return "truth"
+    return settings.reference
+
+
+def selection_names(settings: TrainSettings, names: list[str]) -> list[str]:
+    """The validation sequences that pick tau_R and the best checkpoint: those outside
+    ``truth_scenes`` (tau_R is the threshold fusion applies to navigation frames), or all of them when
+    none is outside."""
+    paths = list_sequences(settings.corpus, names)
+    nav = [p.name for p in paths if sequence_reference(p, settings) == settings.reference]
+    return nav or [p.name for p in paths]
+
+
 def prepare_cache(
     corpus: Path, names: list[str], settings: TrainSettings, progress: Progress | None = None
 ) -> list[CachedSequence]:
     """Build (or reuse) the cache of every named sequence and open it."""
     cache_dir = settings.cache_dir or corpus / ".cache"
-    tag = f"{settings.reference}-{settings.target}"
     out = []
     for path in list_sequences(corpus, names):
+        reference = sequence_reference(path, settings)
+        tag = f"{reference}-{settings.target}"
         cpath = cache_dir / tag / path.name
-        if not cache_is_current(cpath, settings.reference, settings.target):
+        if not cache_is_current(cpath, reference, settings.target):
             seq = load_sequence(path)
             task = (
                 progress.add_task(f"reference {path.name}", total=len(seq.depth_m), info="")
@@ -107,7 +130,7 @@ def prepare_cache(
                 cache_dir / tag,
                 height=settings.input_hw[0],
                 width=settings.input_hw[1],
-                reference=settings.reference,
+                reference=reference,
                 target=settings.target,
                 multiview=settings.multiview,
                 progress=tick,
@@ -302,7 +325,9 @@ def train(settings: TrainSettings, resume: bool = False, console: Any = None) ->
     t_start = time.perf_counter()
     with Progress(*columns, console=console, transient=False) as progress:
         train_seqs = prepare_cache(settings.corpus, splits["train"], settings, progress)
-        val_seqs = prepare_cache(settings.corpus, splits["val"], settings, progress)
+        val_seqs = prepare_cache(
+            settings.corpus, selection_names(settings, splits["val"]), settings, progress
+        )
         frames = [
             (s, i)
             for s, seq in enumerate(train_seqs)

@@ -204,3 +204,27 @@ def test_bad_inputs_are_refused_in_one_line(tmp_path: Path, cli: Cli) -> None:
     (rec / "depth" / sorted((rec / "depth").iterdir())[3].name).unlink()
     assert_refused(cli("train", "--init", init, rec, "--out", out), "is missing")
     assert not (out / "drm_net.onnx").exists()
+
+
+def test_table_top_recordings_are_labelled_by_clean_depth(tmp_path: Path) -> None:
+    """``truth_scenes`` picks the reference per recording from its info.yaml; the rest keep theirs."""
+    from glareguard.recording import write_recording
+    from glareguard.recording.tum import RecordingFrame
+    from glareguard.training.train import TrainSettings, prepare_cache, selection_names, sequence_reference
+
+    seq = make_sequence("s", frames=4)
+    frames = [
+        RecordingFrame(i / 30.0, seq.rgb[i], seq.depth_m[i], seq.depth_m[i] * 0.99, seq.poses[i])
+        for i in range(4)
+    ]
+    for name, scene in (("table", "tabletop"), ("hall", "corridor")):
+        write_recording(tmp_path / name, seq.intrinsics, frames, info={"scene": scene})
+    st = TrainSettings(corpus=tmp_path, input_hw=(48, 64))
+    assert sequence_reference(tmp_path / "table", st) == "truth"
+    assert sequence_reference(tmp_path / "hall", st) == "multiview"
+    assert sequence_reference(tmp_path / "table", st.model_copy(update={"truth_scenes": ()})) == "multiview"
+    table, hall = prepare_cache(tmp_path, ["table", "hall"], st)
+    assert table.meta["reference"] == "truth" and hall.meta["reference"] == "multiview"
+    # tau_R and the best checkpoint are picked on the navigation recordings when there are any
+    assert selection_names(st, ["table", "hall"]) == ["hall"]
+    assert selection_names(st, ["table"]) == ["table"]

@@ -433,6 +433,7 @@ def card_cmd(
 
     check_out_file(out)
     from glareguard.errors import RecordingError
+    from glareguard.recording import read_recording
     from glareguard.services.reliability.estimator import ReliabilityEstimator
     from glareguard.training.cache import read_splits
     from glareguard.training.card import (
@@ -441,6 +442,7 @@ def card_cmd(
         CORPUS_SEEDS,
         card_metrics,
         file_sha256,
+        split_by_scene,
         write_card_metrics,
     )
     from glareguard.training.evaluate import evaluate_real, evaluate_sequences
@@ -460,14 +462,22 @@ def card_cmd(
     est = ReliabilityEstimator(model)
     est.setup()
     results: dict[str, Any] = {}
+    tabletop: dict[str, Any] = {}
     for split in ("val", "test"):
         if not splits.get(split):
             raise RecordingError(f"{corpus / 'splits.json'}: split {split!r} lists no sequences")
+        scene_of = {n: str(read_recording(corpus / n).info.get("scene", "")) for n in splits[split]}
+        nav, table = split_by_scene(splits[split], scene_of)
+        if not nav:
+            raise RecordingError(f"{corpus / 'splits.json'}: split {split!r} lists no navigation sequences")
         t0 = time.perf_counter()
-        results[split] = evaluate_sequences(est, [corpus / n for n in splits[split]])
+        results[split] = evaluate_sequences(est, [corpus / n for n in nav])
+        if table:
+            tabletop[split] = evaluate_sequences(est, [corpus / n for n in table])
         seconds[f"eval_{split}"] = round(time.perf_counter() - t0, 1)
         console.print(
             f"{split}: AUPRC {results[split]['auprc']:.3f}, F1 at tau_R {results[split]['f1_at_tau_r']:.3f}"
+            + (f"; table-top AUPRC {tabletop[split]['auprc']:.3f}" if table else "")
         )
     real_res = None
     if real is not None:
@@ -481,7 +491,7 @@ def card_cmd(
         + ([f"--model {model}"] if model is not None else [])
         + ([f"--out {out}"])
     )
-    metrics = card_metrics(results["val"], results["test"], real_res, command)
+    metrics = card_metrics(results["val"], results["test"], real_res, command, tabletop or None)
     card = {
         "model": str(est.model_path.name),
         "model_sha256": file_sha256(est.model_path),
@@ -496,6 +506,7 @@ def card_cmd(
         "metrics": metrics,
         "val": results["val"],
         "test": results["test"],
+        "tabletop": tabletop or None,
         "real": None if real_res is None else {k: real_res[k] for k in ("dataset", "overall", "definitions")},
     }
     _write_json(out, card)

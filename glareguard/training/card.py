@@ -2,8 +2,9 @@
 
 Every figure in ``metrics`` of a model's JSON (``drm_net.json``) comes from one run of this module:
 
-- ``val_*`` / ``test_*``: ``evaluate_sequences`` (``glareguard model eval``) on the validation and test
-  splits of a corpus that ``glareguard.training.sim_corpus`` regenerates from pinned seeds;
+- ``val_*`` / ``test_*``: ``evaluate_sequences`` (``glareguard model eval``) on the navigation-scene
+  sequences of the validation and test splits of a corpus that ``glareguard.training.sim_corpus``
+  regenerates from pinned seeds; ``val_tabletop_*`` / ``test_tabletop_*`` on its table-top sequences;
 - ``real_*``: ``evaluate_real`` (``glareguard model eval-real``) on the real D435 frames.
 
 ``card_metrics`` is the pure part (results in, the metrics dict out); ``write_card_metrics`` replaces
@@ -18,6 +19,7 @@ from typing import Any
 
 from glareguard.errors import ModelError
 from glareguard.services.reliability.model_file import metadata_path, read_metadata, write_metadata
+from glareguard.sim.tabletop import TABLETOP
 
 # How the corpus is regenerated: the pinned generator of the shipped model's data (seeds in its docstring).
 CORPUS_FRAMES = 40
@@ -34,13 +36,29 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def split_by_scene(names: list[str], scene_of: dict[str, str]) -> tuple[list[str], list[str]]:
+    """The navigation sequences and the table-top ones (``scene_of``: name -> info.yaml scene).
+
+    The navigation figures are the ones the goal (sim test AUPRC >= 0.92) and earlier cards refer to;
+    table-top sequences are scored apart so that adding them does not move that figure."""
+    table = [n for n in names if scene_of.get(n) == TABLETOP]
+    return [n for n in names if n not in table], table
+
+
 def card_metrics(
-    val: dict[str, Any], test: dict[str, Any], real: dict[str, Any] | None, command: str
+    val: dict[str, Any],
+    test: dict[str, Any],
+    real: dict[str, Any] | None,
+    command: str,
+    tabletop: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """The ``metrics`` of a model JSON from ``evaluate_sequences`` (val, test) and ``evaluate_real``
-    results; ``command`` is the command line that produced them (stored with them)."""
+    """The ``metrics`` of a model JSON from ``evaluate_sequences`` (val, test: navigation sequences;
+    ``tabletop``: the same per split for table-top sequences) and ``evaluate_real`` results;
+    ``command`` is the command line that produced them (stored with them)."""
     out: dict[str, Any] = {}
-    for split, res in (("val", val), ("test", test)):
+    parts = [("val", val), ("test", test)]
+    parts += [(f"{k}_tabletop", v) for k, v in (tabletop or {}).items()]
+    for split, res in parts:
         for key in ("auprc", "f1_at_tau_r", "best_f1", "base_rate"):
             out[f"{split}_{key}"] = res[key]
         out[f"{split}_pixels"] = res["pixels"]

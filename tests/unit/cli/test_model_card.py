@@ -13,7 +13,7 @@ import pytest
 from glareguard.camera import Intrinsics
 from glareguard.recording import write_recording
 from glareguard.recording.tum import RecordingFrame
-from glareguard.training.card import card_metrics
+from glareguard.training.card import card_metrics, split_by_scene
 from tests.unit.cli.conftest import CliResult, assert_refused
 from tests.unit.cli.test_eval_real import _dataset
 from tests.unit.reliability.conftest import make_model
@@ -79,6 +79,27 @@ def test_card_metrics_without_real_frames() -> None:
     assert not any(k.startswith("real_") for k in m)
     with pytest.raises(KeyError):
         card_metrics({"auprc": 0.9}, sim, None, "cmd")
+
+
+def test_table_top_sequences_are_scored_apart_from_the_navigation_ones() -> None:
+    names = ["corridor_L0_s3", "tabletop_L0_s3_0", "glass_L2_s3", "tabletop_L1_s3_1"]
+    scene_of = {"corridor_L0_s3": "corridor", "glass_L2_s3": "glass"}
+    scene_of |= {n: "tabletop" for n in names if n.startswith("tabletop")}
+    assert split_by_scene(names, scene_of) == (
+        ["corridor_L0_s3", "glass_L2_s3"],
+        ["tabletop_L0_s3_0", "tabletop_L1_s3_1"],
+    )
+    sim = {
+        "auprc": 0.9,
+        "f1_at_tau_r": 0.8,
+        "best_f1": 0.85,
+        "base_rate": 0.3,
+        "pixels": 10,
+        "definition": "d",
+    }
+    m = card_metrics(sim, sim, None, "cmd", {"test": {**sim, "auprc": 0.4}})
+    assert m["test_auprc"] == 0.9 and m["test_tabletop_auprc"] == 0.4
+    assert "val_tabletop_auprc" not in m
 
 
 def test_the_shipped_card_figures_are_the_commands_output() -> None:

@@ -92,7 +92,54 @@ def write_doc_figures(out_dir: Path, seed: int = 2, index: int = 40) -> list[Pat
     save_panel(frames, p, f"One corridor view at L0 / L1 / L2 (seed {seed}, frame {index})")
     paths.append(p)
     paths.append(save_glass_mirror_figure(out_dir / "sim_glass_mirror.png"))
+    paths.append(save_tabletop_figure(out_dir / "sim_tabletop.png"))
     return paths
+
+
+def save_tabletop_figure(out: Path, seeds: tuple[int, ...] = (500, 503, 506), index: int = 20) -> Path:
+    """Table-top training scenes: RGB | measured depth (holes black) | |D - D*| up to 5 cm (holes grey)."""
+    require("plots", what="the simulator figures")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from glareguard.sim.simulator import Simulator
+    from glareguard.sim.tabletop import TABLETOP_INTRINSICS, make_tabletop_scene, tabletop_poses
+
+    fig, axes = plt.subplots(len(seeds), 3, figsize=(13.5, 2.75 * len(seeds) + 0.4), squeeze=False)
+    for row, seed in enumerate(seeds):
+        level = ("L0", "L1")[row % 2]
+        scene = make_tabletop_scene(seed)
+        sim = Simulator(scene, level, intrinsics=TABLETOP_INTRINSICS, seed=seed)
+        poses = tabletop_poses(scene, index + 1, seed)
+        for i in range(index + 1):
+            f = sim.render(poses[i])
+        ax = axes[row]
+        ax[0].imshow(f.rgb)
+        ax[0].set_title(f"table-top seed {seed} {level}: RGB", fontsize=9)
+        cmap = matplotlib.colormaps["turbo"].copy()
+        cmap.set_bad("black")
+        im = ax[1].imshow(np.ma.masked_where(f.depth_m <= 0, f.depth_m), cmap=cmap, vmin=0.3, vmax=1.2)
+        ax[1].set_title("measured depth (m), holes black", fontsize=9)
+        fig.colorbar(im, ax=ax[1], fraction=0.03, pad=0.01)
+        bad = (f.depth_m <= 0) | (f.depth_gt_m <= 0)
+        cmap2 = matplotlib.colormaps["magma"].copy()
+        cmap2.set_bad((0.55, 0.55, 0.55))
+        e = np.ma.masked_where(bad, np.abs(f.depth_m - f.depth_gt_m))
+        im2 = ax[2].imshow(e, cmap=cmap2, vmin=0.0, vmax=0.05)
+        ax[2].set_title("|D - D*| (m, clipped at 0.05), holes grey", fontsize=9)
+        fig.colorbar(im2, ax=ax[2], fraction=0.03, pad=0.01)
+        for a in ax:
+            a.set_xticks([])
+            a.set_yticks([])
+    fig.suptitle(f"Table-top training scenes with glass bottles (frame {index})", fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    _quantize(out)
+    return out
 
 
 def _world_points(

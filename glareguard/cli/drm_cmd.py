@@ -196,6 +196,7 @@ def train_cmd(
             "train_frames": result.train_frames,
             "val_frames": result.val_frames,
             "reference": settings.reference,
+            "truth_scenes": list(settings.truth_scenes),
             "target": settings.target,
             "seed": settings.seed,
             "seconds": round(result.seconds, 1),
@@ -433,7 +434,7 @@ def card_cmd(
 
     check_out_file(out)
     from glareguard.errors import RecordingError
-    from glareguard.recording import read_recording
+    from glareguard.recording import read_info
     from glareguard.services.reliability.estimator import ReliabilityEstimator
     from glareguard.training.cache import read_splits
     from glareguard.training.card import (
@@ -466,7 +467,7 @@ def card_cmd(
     for split in ("val", "test"):
         if not splits.get(split):
             raise RecordingError(f"{corpus / 'splits.json'}: split {split!r} lists no sequences")
-        scene_of = {n: str(read_recording(corpus / n).info.get("scene", "")) for n in splits[split]}
+        scene_of = {n: str(read_info(corpus / n).get("scene", "")) for n in splits[split]}
         nav, table = split_by_scene(splits[split], scene_of)
         if not nav:
             raise RecordingError(f"{corpus / 'splits.json'}: split {split!r} lists no navigation sequences")

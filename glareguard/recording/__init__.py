@@ -11,7 +11,7 @@ from glareguard.recording.rig import (
     read_rig,
     write_rig,
 )
-from glareguard.recording.tum import Recording, RecordingFrame, read_recording, write_recording
+from glareguard.recording.tum import Recording, RecordingFrame, read_info, read_recording, write_recording
 
 __all__ = [
     "Recording",
@@ -22,6 +22,7 @@ __all__ = [
     "RigRecording",
     "is_rig",
     "iter_rig_frames",
+    "read_info",
     "read_map",
     "read_recording",
     "read_rig",

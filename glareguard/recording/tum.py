@@ -346,13 +346,7 @@ class Recording:
         self.reference_map: ReferenceMap | None = (
             read_map(path / "map.yaml") if (path / "map.yaml").is_file() else None
         )
-        info = path / "info.yaml"
-        self.info: dict[str, Any] = {}
-        if info.is_file():
-            try:
-                self.info = yaml.safe_load(info.read_text(encoding="utf-8")) or {}
-            except yaml.YAMLError as exc:
-                raise RecordingError(f"{info} is not valid YAML: {exc}") from exc
+        self.info: dict[str, Any] = read_info(path)
         self._read_depth(self._depth_files[0])  # fail early on 8-bit or mis-sized depth
 
     def __len__(self) -> int:
@@ -404,6 +398,22 @@ class Recording:
             depth_gt_m=gt,
             T_world_camera=None if pose is None else pose.copy(),
         )
+
+
+def read_info(path: Path | str) -> dict[str, Any]:
+    """A recording's ``info.yaml`` (scene, glare level, seed...) without reading the rest; {} if none."""
+    info = Path(path) / "info.yaml"
+    if not info.is_file():
+        return {}
+    try:
+        data = yaml.safe_load(info.read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError as exc:
+        raise RecordingError(f"{info} is not valid YAML: {exc}") from exc
+    except OSError as exc:
+        raise RecordingError(f"cannot read {info}: {exc.strerror or exc}") from exc
+    if not isinstance(data, dict):
+        raise RecordingError(f"{info} must hold a mapping, got {type(data).__name__}")
+    return data
 
 
 def read_recording(path: Path | str) -> Recording:

@@ -86,10 +86,11 @@ class TrainSettings(BaseModel):
 
 
 def sequence_reference(path: Path, settings: TrainSettings) -> Literal["multiview", "temporal", "truth"]:
-    """The reference that labels the recording at ``path``: ``truth`` for ``settings.truth_scenes``."""
-    from glareguard.recording import read_recording
+    """The reference that labels the recording at ``path``: ``truth`` when its ``info.yaml`` names one
+    of ``settings.truth_scenes``, else ``settings.reference``."""
+    from glareguard.recording import read_info
 
-    if settings.truth_scenes and read_recording(path).info.get("scene") in settings.truth_scenes:
+    if settings.truth_scenes and read_info(path).get("scene") in settings.truth_scenes:
         return "truth"
     return settings.reference
 

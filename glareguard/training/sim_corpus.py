@@ -1,10 +1,13 @@
 """The exact simulated corpus the shipped DRM-Net was trained on (made before ``glareguard sim corpus``).
 
-``python -m glareguard.training.sim_corpus OUT_DIR [FRAMES=40] [SEEDS=4]`` writes one TUM recording per
-(seed, scene, glare level) with the simulator of ``glareguard.sim`` (scene seed 100 + s, simulator seed
-1000 + s, trajectory seed s, 30 FPS, 0.5 m/s) and ``splits.json``: seeds 0-1 train, 2 val, 3 test, so
-every split holds every scene and glare level and no trajectory is in two splits. For new corpora use
-``glareguard sim corpus``; this module only pins how the shipped model's data was made.
+``python -m glareguard.training.sim_corpus OUT_DIR [FRAMES=40] [SEEDS=4] [TABLETOP=0]`` writes one TUM
+recording per (seed, scene, glare level) with the simulator of ``glareguard.sim`` (scene seed 100 + s,
+simulator seed 1000 + s, trajectory seed s, 30 FPS, 0.5 m/s), then TABLETOP table-top recordings per
+seed (``glareguard.sim.tabletop``: levels L0 / L1 in turn, scene and path seed 500 + TABLETOP s + k, the
+RGB-aligned intrinsics; the shipped model had none, the table-top candidate of docs/model.md had 4) and
+``splits.json``: seeds 0-1 train, 2 val, 3 test, so every split holds every scene and glare level and
+no trajectory is in two splits. For new corpora use ``glareguard sim corpus``; this module only pins
+how the shipped model's data was made.
 """
 
 from __future__ import annotations
@@ -17,12 +20,13 @@ from glareguard.camera import D435_848x480
 from glareguard.recording import write_recording
 from glareguard.recording.tum import RecordingFrame
 from glareguard.sim import GLARE_LEVELS, SCENES, Simulator, make_scene
+from glareguard.sim.tabletop import TABLETOP_INTRINSICS, make_tabletop_scene, tabletop_poses
 from glareguard.sim.trajectory import make_trajectory
 
 ROLES = ("train", "train", "val", "test")
 
 
-def make_corpus(out: Path, frames: int = 40, seeds: int = 4) -> dict[str, list[str]]:
+def make_corpus(out: Path, frames: int = 40, seeds: int = 4, tabletop: int = 0) -> dict[str, list[str]]:
     """Write the corpus and return its splits."""
     out.mkdir(parents=True, exist_ok=True)
     splits: dict[str, list[str]] = {"train": [], "val": [], "test": []}
@@ -51,9 +55,28 @@ def make_corpus(out: Path, frames: int = 40, seeds: int = 4) -> dict[str, list[s
                 )
                 splits[ROLES[seed % len(ROLES)]].append(name)
                 print(name, flush=True)
+        for k in range(tabletop):
+            glare = ("L0", "L1")[k % 2]
+            name = f"tabletop_{glare}_s{seed}_{k}"
+            scene = make_tabletop_scene(500 + tabletop * seed + k)
+            sim = Simulator(scene, glare, intrinsics=TABLETOP_INTRINSICS, seed=1000 + seed)
+            poses = tabletop_poses(scene, frames, seed=500 + tabletop * seed + k)
+            recorded = []
+            for i in range(frames):
+                f = sim.render(poses[i])
+                recorded.append(RecordingFrame(i / 30.0, f.rgb, f.depth_m, f.depth_gt_m, f.T_world_camera))
+            write_recording(
+                out / name,
+                TABLETOP_INTRINSICS,
+                recorded,
+                overwrite=True,
+                info={"scene": "tabletop", "glare": glare, "seed": seed},
+            )
+            splits[ROLES[seed % len(ROLES)]].append(name)
+            print(name, flush=True)
     (out / "splits.json").write_text(json.dumps(splits, indent=2) + "\n", encoding="utf-8")
     return splits
 
 
 if __name__ == "__main__":
-    make_corpus(Path(sys.argv[1]), *(int(a) for a in sys.argv[2:4]))
+    make_corpus(Path(sys.argv[1]), *(int(a) for a in sys.argv[2:5]))

@@ -212,6 +212,30 @@ def _hit_cyl(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _box_normal(face: int) -> tuple[float, float, float]:
+    """Outward unit normal of the box face ``axis * 2 + (1 if the max face)`` (``_hit_box``'s code)."""
+    s = 1.0 if (face & 1) else -1.0
+    if face // 2 == 0:
+        return s, 0.0, 0.0
+    if face // 2 == 1:
+        return 0.0, s, 0.0
+    return 0.0, 0.0, s
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _cyl_normal(
+    ox: float, oy: float, dx: float, dy: float, t: float, face: int, c: np.ndarray, k: int
+) -> tuple[float, float, float]:
+    """Outward unit normal where the ray meets cylinder k at ``t`` on ``face`` (0 side, 1 top cap)."""
+    if face == 1:
+        return 0.0, 0.0, 1.0
+    hx = ox + t * dx - c[k, 0]
+    hy = oy + t * dy - c[k, 1]
+    hn = np.sqrt(hx * hx + hy * hy)
+    return hx / hn, hy / hn, 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _exit_room(px: float, py: float, pz: float, rx: float, ry: float, rz: float, room: np.ndarray) -> float:
     """Distance from an interior point along a unit direction to the room's bounding box."""
     t = _INF
@@ -342,49 +366,24 @@ def cast(
                     t, f = _hit_box(ox, oy, oz, dx, dy, dz, boxes, p)
                     if t < best:
                         best, bmat = t, box_mat[p]
-                        nx, ny, nz = 0.0, 0.0, 0.0
-                        s = 1.0 if (f & 1) else -1.0
-                        if f // 2 == 0:
-                            nx = s
-                        elif f // 2 == 1:
-                            ny = s
-                        else:
-                            nz = s
+                        nx, ny, nz = _box_normal(f)
                 elif p < nb + nc:
                     k = p - nb
                     t, f = _hit_cyl(ox, oy, oz, dx, dy, dz, cyls, k)
                     if t < best:
                         best, bmat = t, cyl_mat[k]
-                        if f == 1:
-                            nx, ny, nz = 0.0, 0.0, 1.0
-                        else:
-                            hx = ox + t * dx - cyls[k, 0]
-                            hy = oy + t * dy - cyls[k, 1]
-                            hn = np.sqrt(hx * hx + hy * hy)
-                            nx, ny, nz = hx / hn, hy / hn, 0.0
+                        nx, ny, nz = _cyl_normal(ox, oy, dx, dy, t, f, cyls, k)
                 elif p < nb + nc + ng:
                     t, f = _hit_box(ox, oy, oz, dx, dy, dz, glass, p - nb - nc)
                     if t < gbest:
-                        gbest, gx, gy, gz = t, 0.0, 0.0, 0.0
-                        s = 1.0 if (f & 1) else -1.0
-                        if f // 2 == 0:
-                            gx = s
-                        elif f // 2 == 1:
-                            gy = s
-                        else:
-                            gz = s
+                        gbest = t
+                        gx, gy, gz = _box_normal(f)
                 else:
                     k = p - nb - nc - ng
                     t, f = _hit_cyl(ox, oy, oz, dx, dy, dz, glass_cyls, k)
                     if t < gbest:
                         gbest = t
-                        if f == 1:
-                            gx, gy, gz = 0.0, 0.0, 1.0
-                        else:
-                            hx = ox + t * dx - glass_cyls[k, 0]
-                            hy = oy + t * dy - glass_cyls[k, 1]
-                            hn = np.sqrt(hx * hx + hy * hy)
-                            gx, gy, gz = hx / hn, hy / hn, 0.0
+                        gx, gy, gz = _cyl_normal(ox, oy, dx, dy, t, f, glass_cyls, k)
             if best >= _INF or best > max_depth:
                 depth_gt[v, u] = 0.0
                 depth_opaque[v, u] = 0.0

@@ -65,15 +65,11 @@ def test_card_without_splits_names_the_regenerating_command(cli: Cli, tmp_path: 
     assert_refused(res, "no splits.json", "--make-corpus", "sim_corpus")
 
 
+SIM = {"auprc": 0.9, "f1_at_tau_r": 0.8, "best_f1": 0.85, "base_rate": 0.3, "pixels": 10, "definition": "d"}
+
+
 def test_card_metrics_without_real_frames() -> None:
-    sim = {
-        "auprc": 0.9,
-        "f1_at_tau_r": 0.8,
-        "best_f1": 0.85,
-        "base_rate": 0.3,
-        "pixels": 10,
-        "definition": "d",
-    }
+    sim = dict(SIM)
     m = card_metrics(sim, {**sim, "auprc": 0.7}, None, "cmd")
     assert m["val_auprc"] == 0.9 and m["test_auprc"] == 0.7 and m["written_by"] == "cmd"
     assert not any(k.startswith("real_") for k in m)
@@ -89,14 +85,7 @@ def test_table_top_sequences_are_scored_apart_from_the_navigation_ones() -> None
         ["corridor_L0_s3", "glass_L2_s3"],
         ["tabletop_L0_s3_0", "tabletop_L1_s3_1"],
     )
-    sim = {
-        "auprc": 0.9,
-        "f1_at_tau_r": 0.8,
-        "best_f1": 0.85,
-        "base_rate": 0.3,
-        "pixels": 10,
-        "definition": "d",
-    }
+    sim = dict(SIM)
     m = card_metrics(sim, sim, None, "cmd", {"test": {**sim, "auprc": 0.4}})
     assert m["test_auprc"] == 0.9 and m["test_tabletop_auprc"] == 0.4
     assert "val_tabletop_auprc" not in m

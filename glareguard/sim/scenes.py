@@ -21,7 +21,9 @@ SCENES: tuple[str, ...] = ("corridor", "glass", "window")
 _WALL_T = 0.2
 
 
-class _Builder:
+class SceneBuilder:
+    """Walls, then boxes, cylinders, panes, lights and windows added one by one, then ``build``."""
+
     def __init__(self, width_x: float, depth_y: float, ceiling: float) -> None:
         self.wx, self.dy, self.ceil = width_x, depth_y, ceiling
         self.boxes: list[list[float]] = []
@@ -103,7 +105,7 @@ class _Builder:
 
 
 def _scatter_clutter(
-    b: _Builder, rng: np.random.Generator, n: int, keep_clear: tuple[float, float, float, float] | None
+    b: SceneBuilder, rng: np.random.Generator, n: int, keep_clear: tuple[float, float, float, float] | None
 ) -> None:
     """Cartons, furniture and bins placed near walls or in the open, never inside ``keep_clear``."""
     placed, tries = 0, 0
@@ -153,7 +155,7 @@ def _overlaps(x0: float, y0: float, x1: float, y1: float, r: tuple[float, float,
 
 def _corridor(seed: int, rng: np.random.Generator) -> Scene:
     length, width, ceil = rng.uniform(18.0, 26.0), rng.uniform(2.6, 3.4), rng.uniform(2.7, 3.0)
-    b = _Builder(length, width, ceil)
+    b = SceneBuilder(length, width, ceil)
     # Doors recessed in both walls, protruding 4 cm (frames are what the camera sees).
     for wall_y, sign in ((0.0, 1.0), (width, -1.0)):
         x = float(rng.uniform(1.0, 3.0))
@@ -186,7 +188,7 @@ def _corridor(seed: int, rng: np.random.Generator) -> Scene:
 
 def _glass(seed: int, rng: np.random.Generator) -> Scene:
     wx, dy, ceil = rng.uniform(10.0, 13.0), rng.uniform(8.0, 10.0), rng.uniform(2.9, 3.4)
-    b = _Builder(wx, dy, ceil)
+    b = SceneBuilder(wx, dy, ceil)
     yg = float(dy * rng.uniform(0.45, 0.6))
     gap0 = float(rng.uniform(2.0, wx - 3.5))
     gap1 = gap0 + 1.5
@@ -236,7 +238,7 @@ def _glass(seed: int, rng: np.random.Generator) -> Scene:
 
 def _window(seed: int, rng: np.random.Generator) -> Scene:
     wx, dy, ceil = rng.uniform(8.0, 11.0), rng.uniform(7.0, 9.0), rng.uniform(2.8, 3.2)
-    b = _Builder(wx, dy, ceil)
+    b = SceneBuilder(wx, dy, ceil)
     # Big windows along the y = max wall; the sun shines in through them.
     x = float(rng.uniform(0.4, 1.2))
     while x < wx - 1.2:

@@ -20,7 +20,7 @@ from glareguard.camera import Intrinsics
 from glareguard.errors import InputError
 from glareguard.sim import materials as M
 from glareguard.sim.scene import Scene
-from glareguard.sim.scenes import _Builder
+from glareguard.sim.scenes import SceneBuilder
 
 TABLETOP = "tabletop"
 TABLE_TOP_Z_M = 0.74
@@ -39,7 +39,7 @@ def make_tabletop_scene(seed: int) -> Scene:
         raise InputError(f"seed must be >= 0, got {seed}")
     rng = np.random.default_rng([seed, 7301])
     wx, dy = 5.0, 5.0
-    b = _Builder(wx, dy, 2.7)
+    b = SceneBuilder(wx, dy, 2.7)
     cx, cy = wx / 2, dy / 2
     hx, hy = _TABLE_HALF_M
     top = TABLE_TOP_Z_M

@@ -5,8 +5,8 @@ The corpus is a folder of TUM-layout recordings with ``splits.json`` (``{"train"
 320x240, multi-view D*, targets). Training samples random frames (optionally random crops whose sides
 are multiples of 16) from the training sequences; each epoch ends with a validation pass over full
 320x240 frames of the validation sequences outside ``truth_scenes``, which picks tau_R by the best F1
-of 1 - R for corrupted pixels and keeps the best checkpoint by validation AUPRC. ``last.pt`` is written every epoch and ``--resume`` continues from it
-(model, optimiser, scheduler and random state).
+of 1 - R for corrupted pixels and keeps the best checkpoint by validation AUPRC. ``last.pt`` is
+written every epoch and ``--resume`` continues from it (model, optimiser, scheduler and random state).
 """
 
 from __future__ import annotations

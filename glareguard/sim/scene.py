@@ -88,16 +88,23 @@ class Scene:
             for b in solids:
                 if b[5] > z0 and b[2] < z1:
                     mark_rect(b[0], b[1], b[3], b[4])
-        if len(self.cylinders) or len(self.glass_cylinders):
+        cyls = self._all_cylinders()
+        if len(cyls):
             yy, xx = np.mgrid[0:rows, 0:cols]
             xc = origin[0] + (xx + 0.5) * resolution_m
             yc = origin[1] + (yy + 0.5) * resolution_m
             half_diag = resolution_m * np.sqrt(0.5)
-            for cx, cy, r, cz0, cz1 in np.concatenate([self.cylinders.reshape(-1, 5), self.glass_cylinders]):
+            for cx, cy, r, cz0, cz1 in cyls:
                 if cz1 > z0 and cz0 < z1:
                     occ |= (xc - cx) ** 2 + (yc - cy) ** 2 <= (r + half_diag * 0.5) ** 2
         self._occ_cache[key] = (occ, origin)
         return occ.copy(), origin
+
+    def _all_cylinders(self) -> npt.NDArray[np.float64]:
+        """Opaque and glass cylinders together (both are solids); no copy when there is no glass one."""
+        if not len(self.glass_cylinders):
+            return self.cylinders
+        return np.concatenate([self.cylinders.reshape(-1, 5), self.glass_cylinders])
 
     def outer_bounds_xy_m(self) -> tuple[float, float, float, float]:
         """The x-y extent of all geometry (walls included)."""
@@ -127,8 +134,8 @@ class Scene:
             dy = np.maximum(np.maximum(solids[:, 1] - y_m, y_m - solids[:, 4]), 0.0)
             if np.any(low & (dx * dx + dy * dy < radius_m * radius_m)):
                 return True
-        if len(self.cylinders) or len(self.glass_cylinders):
-            c = np.concatenate([self.cylinders.reshape(-1, 5), self.glass_cylinders])
+        c = self._all_cylinders()
+        if len(c):
             d2 = (c[:, 0] - x_m) ** 2 + (c[:, 1] - y_m) ** 2
             if np.any((c[:, 3] < 2.0) & (d2 < (c[:, 2] + radius_m) ** 2)):
                 return True

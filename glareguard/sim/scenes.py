@@ -31,6 +31,7 @@ class SceneBuilder:
         self.cyl: list[list[float]] = []
         self.cyl_mat: list[int] = []
         self.glass: list[list[float]] = []
+        self.glass_cyl: list[list[float]] = []
         self.lights: list[list[float]] = []
         self.windows: list[list[float]] = []
         t, c = _WALL_T, ceiling
@@ -97,6 +98,7 @@ class SceneBuilder:
             cylinders=arr(self.cyl, 5),
             cylinder_material=np.asarray(self.cyl_mat, dtype=np.int32),
             glass=arr(self.glass, 6),
+            glass_cylinders=arr(self.glass_cyl, 5),
             lights=arr(self.lights, 3),
             windows=arr(self.windows, 6),
             sun_dir=s,

@@ -25,12 +25,13 @@ from glareguard.sim.raycast import RayHits, cast
 from glareguard.sim.scene import Scene
 from glareguard.sim.scenes import SCENES
 from glareguard.sim.shading import shade
+from glareguard.sim.tabletop import TABLETOP
 
 RANGE_MIN_M = 0.17
 RANGE_MAX_M = 10.0
 _MAX_LIGHTS = 6
 AE_TARGET = 0.3  # mean linear luminance the RGB auto-exposure aims for
-_CATEGORIES = (*SCENES, "tabletop")  # the navigation scenes, then the table-top training scenes
+_CATEGORIES = (*SCENES, TABLETOP)  # the navigation scenes, then the table-top training scenes
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,7 @@ class Simulator:
         xmin, ymin, xmax, ymax = scene.bounds_xy_m
         self._room = np.array([xmin, ymin, 0.0, xmax, ymax, scene.ceiling_z_m])
         self._glossy = np.ascontiguousarray(M.MATERIALS[:, M.GLOSSY])
+        self._glass_cyls = np.ascontiguousarray(scene.glass_cylinders, dtype=np.float64).reshape(-1, 5)
         self._hits = RayHits.empty(intrinsics.height, intrinsics.width)
         self.reset()
 
@@ -184,7 +186,7 @@ class Simulator:
             sc.cylinders,
             sc.cylinder_material,
             sc.glass,
-            np.ascontiguousarray(sc.glass_cylinders, dtype=np.float64).reshape(-1, 5),
+            self._glass_cyls,
             sc.floor_material,
             sc.ceiling_z_m,
             self._room,

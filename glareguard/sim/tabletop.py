@@ -56,12 +56,11 @@ def make_tabletop_scene(seed: int) -> Scene:
                 return x, y
         return None
 
-    glass_cyl: list[list[float]] = []
     for _ in range(int(rng.integers(2, 6))):  # standing bottles and jars
         r = float(rng.uniform(0.022, 0.045))
         p = spot(r)
         if p is not None:
-            glass_cyl.append([p[0], p[1], r, top, top + float(rng.uniform(0.08, 0.22))])
+            b.glass_cyl.append([p[0], p[1], r, top, top + float(rng.uniform(0.08, 0.22))])
     for _ in range(int(rng.integers(0, 3))):  # square bottles lying on their side
         length, width, height = rng.uniform(0.14, 0.24), rng.uniform(0.055, 0.09), rng.uniform(0.045, 0.07)
         sx, sy = (length, width) if rng.random() < 0.5 else (width, length)
@@ -84,9 +83,7 @@ def make_tabletop_scene(seed: int) -> Scene:
     if rng.random() < 0.5:
         b.window("ymax", 1.0, 4.0, 0.9, 2.2)
     sun = [0.3, 0.8, 0.5]
-    scene = b.build(TABLETOP, seed, M.FLOOR_TILE, sun, (cx, cy - hy - 0.6))
-    object.__setattr__(scene, "glass_cylinders", np.asarray(glass_cyl, np.float64).reshape(-1, 5))
-    return scene
+    return b.build(TABLETOP, seed, M.FLOOR_TILE, sun, (cx, cy - hy - 0.6))
 
 
 def tabletop_poses(scene: Scene, frames: int, seed: int, fps: float = 30.0) -> npt.NDArray[np.float64]:

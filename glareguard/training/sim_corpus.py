@@ -14,16 +14,34 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
-from glareguard.camera import D435_848x480
+import numpy as np
+import numpy.typing as npt
+
 from glareguard.recording import write_recording
 from glareguard.recording.tum import RecordingFrame
 from glareguard.sim import GLARE_LEVELS, SCENES, Simulator, make_scene
-from glareguard.sim.tabletop import TABLETOP_INTRINSICS, make_tabletop_scene, tabletop_poses
+from glareguard.sim.tabletop import TABLETOP, TABLETOP_INTRINSICS, make_tabletop_scene, tabletop_poses
 from glareguard.sim.trajectory import make_trajectory
 
 ROLES = ("train", "train", "val", "test")
+
+
+def record(
+    path: Path,
+    sim: Simulator,
+    poses: Sequence[npt.NDArray[np.float64]],
+    timestamps_s: Sequence[float],
+    info: dict[str, object],
+) -> None:
+    """Render ``sim`` at each ``T_world_camera`` of ``poses`` and write the frames as a recording."""
+    recorded = []
+    for t, pose in zip(timestamps_s, poses, strict=True):
+        f = sim.render(pose)
+        recorded.append(RecordingFrame(float(t), f.rgb, f.depth_m, f.depth_gt_m, f.T_world_camera))
+    write_recording(path, sim.intrinsics, recorded, overwrite=True, info=info)
 
 
 def make_corpus(out: Path, frames: int = 40, seeds: int = 4, tabletop: int = 0) -> dict[str, list[str]]:
@@ -31,48 +49,27 @@ def make_corpus(out: Path, frames: int = 40, seeds: int = 4, tabletop: int = 0) 
     out.mkdir(parents=True, exist_ok=True)
     splits: dict[str, list[str]] = {"train": [], "val": [], "test": []}
     for seed in range(seeds):
+        role = ROLES[seed % len(ROLES)]
         for scene_name in SCENES:
             for glare in GLARE_LEVELS:
                 name = f"{scene_name}_{glare}_s{seed}"
                 scene = make_scene(scene_name, 100 + seed)
                 sim = Simulator(scene, glare, seed=1000 + seed)
                 traj = make_trajectory(scene, frames, seed=seed)
-                recorded = []
-                for i in range(frames):
-                    x, y, yaw = traj.poses[i]
-                    f = sim.render(sim.camera_pose(x, y, yaw))
-                    recorded.append(
-                        RecordingFrame(
-                            float(traj.timestamps_s[i]), f.rgb, f.depth_m, f.depth_gt_m, f.T_world_camera
-                        )
-                    )
-                write_recording(
-                    out / name,
-                    D435_848x480,
-                    recorded,
-                    overwrite=True,
-                    info={"scene": scene_name, "glare": glare, "seed": seed},
-                )
-                splits[ROLES[seed % len(ROLES)]].append(name)
+                poses = [sim.camera_pose(x, y, yaw) for x, y, yaw in traj.poses[:frames]]
+                info = {"scene": scene_name, "glare": glare, "seed": seed}
+                record(out / name, sim, poses, list(traj.timestamps_s[:frames]), info)
+                splits[role].append(name)
                 print(name, flush=True)
         for k in range(tabletop):
             glare = ("L0", "L1")[k % 2]
             name = f"tabletop_{glare}_s{seed}_{k}"
             scene = make_tabletop_scene(500 + tabletop * seed + k)
             sim = Simulator(scene, glare, intrinsics=TABLETOP_INTRINSICS, seed=1000 + seed)
-            poses = tabletop_poses(scene, frames, seed=500 + tabletop * seed + k)
-            recorded = []
-            for i in range(frames):
-                f = sim.render(poses[i])
-                recorded.append(RecordingFrame(i / 30.0, f.rgb, f.depth_m, f.depth_gt_m, f.T_world_camera))
-            write_recording(
-                out / name,
-                TABLETOP_INTRINSICS,
-                recorded,
-                overwrite=True,
-                info={"scene": "tabletop", "glare": glare, "seed": seed},
-            )
-            splits[ROLES[seed % len(ROLES)]].append(name)
+            poses = list(tabletop_poses(scene, frames, seed=500 + tabletop * seed + k))
+            info = {"scene": TABLETOP, "glare": glare, "seed": seed}
+            record(out / name, sim, poses, [i / 30.0 for i in range(frames)], info)
+            splits[role].append(name)
             print(name, flush=True)
     (out / "splits.json").write_text(json.dumps(splits, indent=2) + "\n", encoding="utf-8")
     return splits

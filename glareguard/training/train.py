@@ -35,6 +35,7 @@ from glareguard.errors import ConfigError
 from glareguard.reference.multiview import MultiViewSettings
 from glareguard.services.reliability.estimator import preprocess
 from glareguard.services.reliability.model_file import ModelMetadata
+from glareguard.sim.tabletop import TABLETOP
 from glareguard.training.cache import (
     CachedSequence,
     build_cache,
@@ -75,7 +76,7 @@ class TrainSettings(BaseModel):
     # Recordings whose info.yaml names one of these scenes are labelled by their clean depth instead:
     # see-through depth is consistent across views, so no multi-view reference calls it wrong
     # (docs/model.md, "Table-top scenes"). Only simulated recordings carry clean depth.
-    truth_scenes: tuple[str, ...] = ("tabletop",)
+    truth_scenes: tuple[str, ...] = (TABLETOP,)
     multiview: MultiViewSettings = MultiViewSettings()
     seed: int = 0
     threads: int = Field(default=2, ge=1)

@@ -40,8 +40,11 @@ def test_stride_two_gates_every_frame_with_its_own_map_or_the_one_before(
         log_dir=tmp_path,
         overrides={
             "reliability": [f"model_path={model_path}", "frame_stride=2"],
-            # 15 Hz puts a covered frame 67 ms after its map's frame: inside the default 0.1 s
-            "fusion": ["reuse_max_translation_m=0.5", "reuse_max_rotation_deg=30"],
+            # 15 Hz puts a covered frame 67 ms after its map's frame. The sim source stamps a frame
+            # when it publishes it, so on a loaded 2-core host a frame woken 34 ms late falls outside
+            # the default 0.1 s: the bounds here are wide, this test is about which map gates which
+            # frame (the bounds themselves are tested in tests/unit/fusion/test_slowdown_reuse.py)
+            "fusion": ["reuse_max_age_s=0.5", "reuse_max_translation_m=0.5", "reuse_max_rotation_deg=30"],
         },
     )
     with Supervisor(opts), ZenohTransport(BusSettings(mode="peer", connect=[router])) as bus:
@@ -65,7 +68,8 @@ def test_stride_two_gates_every_frame_with_its_own_map_or_the_one_before(
             5.0,
             "covered frames counted by reliability and fusion",
         )
-        assert _counters(base, "fusion").get("frames_covered_beyond_reuse") == 0
+        fusion = _counters(base, "fusion")
+        assert fusion.get("frames_covered_beyond_reuse") == 0, fusion
     gated = [c for c in got if c.gated]
     assert len(gated) == len(got), [(c.header.seq, c.method) for c in got if not c.gated]
     own = [c for c in got if not c.reused_map]
@@ -73,5 +77,13 @@ def test_stride_two_gates_every_frame_with_its_own_map_or_the_one_before(
     # maps for every other frame: about half of the costmaps are gated by the previous frame's map
     assert 0.35 <= len(covered) / len(got) <= 0.65, (len(own), len(covered))
     assert all(c.reliability_seq == c.header.seq - 1 for c in covered)
-    assert all(c.reliability_offset_ms is not None and 50.0 < c.reliability_offset_ms < 85.0 for c in covered)
+    # the offset is the capture-stamp gap to the covering map's frame (whose own costmap we hold)
+    stamp = {c.header.seq: c.header.stamp_ns for c in own}
+    offsets = [
+        (c.reliability_offset_ms, (c.header.stamp_ns - stamp[c.header.seq - 1]) / 1e6)
+        for c in covered
+        if c.header.seq - 1 in stamp
+    ]
+    assert len(offsets) >= len(covered) - 1, (len(offsets), len(covered))
+    assert all(got_ms is not None and abs(got_ms - want_ms) < 1e-3 for got_ms, want_ms in offsets), offsets
     assert {c.reliability_seq % 2 for c in got} == {got[0].reliability_seq % 2}  # one parity computed

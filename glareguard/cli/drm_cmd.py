@@ -189,7 +189,8 @@ def train_cmd(
     extra: dict[str, object] = {
         "training": {
             "corpus": str(settings.corpus),
-            "epochs": ck["epoch"],
+            "epochs": settings.epochs,
+            "best_epoch": ck["epoch"],  # the checkpoint exported: best validation AUPRC
             "steps_per_epoch": settings.steps_per_epoch,
             "batch_size": settings.batch_size,
             "crop_hw": settings.crop_hw,
@@ -421,7 +422,7 @@ def card_cmd(
         "docs/model/card.json"
     ),
     make_corpus: Annotated[
-        bool, typer.Option(help="first regenerate CORPUS with the pinned generator (sim_corpus 40 4)")
+        bool, typer.Option(help="first regenerate CORPUS with the pinned generator (sim_corpus 40 4 4)")
     ] = False,
     update_model: Annotated[
         bool,
@@ -441,6 +442,7 @@ def card_cmd(
         CORPUS_COMMAND,
         CORPUS_FRAMES,
         CORPUS_SEEDS,
+        CORPUS_TABLETOP,
         card_metrics,
         file_sha256,
         split_by_scene,
@@ -453,7 +455,7 @@ def card_cmd(
         from glareguard.training.sim_corpus import make_corpus as make
 
         t0 = time.perf_counter()
-        make(corpus, CORPUS_FRAMES, CORPUS_SEEDS)
+        make(corpus, CORPUS_FRAMES, CORPUS_SEEDS, CORPUS_TABLETOP)
         seconds["make_corpus"] = round(time.perf_counter() - t0, 1)
     elif not (corpus / "splits.json").exists():
         raise RecordingError(

@@ -21,10 +21,14 @@ from glareguard.errors import ModelError
 from glareguard.services.reliability.model_file import metadata_path, read_metadata, write_metadata
 from glareguard.sim.tabletop import TABLETOP
 
-# How the corpus is regenerated: the pinned generator of the shipped model's data (seeds in its docstring).
+# How the corpus is regenerated: the pinned generator of the shipped model's data (seeds in its docstring):
+# 40 frames per recording, 4 seeds of the 9 navigation recordings, 4 table-top recordings per seed.
 CORPUS_FRAMES = 40
 CORPUS_SEEDS = 4
-CORPUS_COMMAND = f"python -m glareguard.training.sim_corpus CORPUS {CORPUS_FRAMES} {CORPUS_SEEDS}"
+CORPUS_TABLETOP = 4
+CORPUS_COMMAND = (
+    f"python -m glareguard.training.sim_corpus CORPUS {CORPUS_FRAMES} {CORPUS_SEEDS} {CORPUS_TABLETOP}"
+)
 
 
 def file_sha256(path: Path) -> str:

@@ -379,7 +379,7 @@ def resize_cmd(
     tau_from: Annotated[
         Path | None,
         typer.Option(
-            help="corpus with splits.json: re-pick tau_R as the best F1 on its val split, as training does"
+            help="corpus with splits.json: re-pick tau_R as the best F1 on its navigation val sequences, as training does"
         ),
     ] = None,
 ) -> None:
@@ -394,12 +394,17 @@ def resize_cmd(
     path = resize_model(model, out, hw[0], hw[1], model_id)
     console.print(f"wrote {path} ({hw[0]}x{hw[1]})")
     if tau_from is not None:
+        from glareguard.recording import read_info
         from glareguard.services.reliability.estimator import ReliabilityEstimator
         from glareguard.services.reliability.model_file import read_metadata, write_metadata
         from glareguard.training.cache import read_splits
+        from glareguard.training.card import split_by_scene
         from glareguard.training.evaluate import evaluate_sequences
 
-        names = read_splits(tau_from).get("val") or []
+        val = read_splits(tau_from).get("val") or []
+        # as training picks it: on the navigation sequences (the frames fusion applies tau_R to)
+        nav, _ = split_by_scene(val, {n: str(read_info(tau_from / n).get("scene", "")) for n in val})
+        names = nav or val
         res = evaluate_sequences(ReliabilityEstimator(path), [tau_from / n for n in names])
         meta = read_metadata(path)
         assert meta is not None

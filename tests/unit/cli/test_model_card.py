@@ -103,3 +103,21 @@ def test_the_shipped_card_figures_are_the_commands_output() -> None:
     assert shipped["real_auprc"] == pytest.approx(real["auprc_model"], abs=1e-9)
     assert shipped["real_auprc_heuristic"] == pytest.approx(real["auprc_heuristic"], abs=1e-9)
     assert shipped["real_counts"] == real["counts"]
+
+
+def test_resize_picks_tau_r_on_the_navigation_val_sequences(cli: Cli, tmp_path: Path) -> None:
+    """``model resize --tau-from`` re-picks tau_R as training does: table-top sequences (labelled by
+    clean depth in training) do not pick the threshold fusion applies to navigation frames."""
+    corpus = _corpus(tmp_path / "corpus")
+    (corpus / "a" / "info.yaml").write_text("scene: corridor\nglare: L1\n", encoding="utf-8")
+    _corpus(tmp_path / "more")
+    (tmp_path / "more" / "a").rename(corpus / "t")
+    (corpus / "t" / "info.yaml").write_text("scene: tabletop\nglare: L0\n", encoding="utf-8")
+    (corpus / "splits.json").write_text(json.dumps({"train": ["x"], "val": ["a", "t"], "test": ["b"]}))
+    model = make_model(tmp_path / "tiny.onnx", metadata={"input_height": 16, "input_width": 32})
+    out = tmp_path / "small.onnx"
+    code, text, err = cli("model", "resize", model, "--out", out, "--input", "16x16", "--tau-from", corpus)
+    assert code == 0, err
+    assert "on 1 val sequences" in " ".join(text.split())
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert 0.0 <= meta["tau_r"] <= 1.0

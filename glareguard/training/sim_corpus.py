@@ -4,7 +4,7 @@
 recording per (seed, scene, glare level) with the simulator of ``glareguard.sim`` (scene seed 100 + s,
 simulator seed 1000 + s, trajectory seed s, 30 FPS, 0.5 m/s), then TABLETOP table-top recordings per
 seed (``glareguard.sim.tabletop``: levels L0 / L1 in turn, scene and path seed 500 + TABLETOP s + k, the
-RGB-aligned intrinsics; the shipped model had none, the table-top candidate of docs/model.md had 4) and
+RGB-aligned intrinsics; the shipped model's corpus has 4 per seed, its navigation-only predecessor none) and
 ``splits.json``: seeds 0-1 train, 2 val, 3 test, so every split holds every scene and glare level and
 no trajectory is in two splits. For new corpora use ``glareguard sim corpus``; this module only pins
 how the shipped model's data was made.

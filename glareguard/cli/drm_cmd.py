@@ -442,6 +442,7 @@ def card_cmd(
     from glareguard.errors import RecordingError
     from glareguard.recording import read_info
     from glareguard.services.reliability.estimator import ReliabilityEstimator
+    from glareguard.services.reliability.model_file import file_sha256
     from glareguard.training.cache import read_splits
     from glareguard.training.card import (
         CORPUS_COMMAND,
@@ -449,7 +450,6 @@ def card_cmd(
         CORPUS_SEEDS,
         CORPUS_TABLETOP,
         card_metrics,
-        file_sha256,
         split_by_scene,
         write_card_metrics,
     )

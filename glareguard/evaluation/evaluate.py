@@ -1,7 +1,8 @@
 """The ``glareguard eval --profile`` driver: plan -> run trials -> tables -> runtime -> report + plots.
 
 Records of finished trials are appended to ``OUT/records.jsonl`` as they arrive, so an interrupted run
-resumes where it stopped (same profile, model and code). ``results.json`` holds every table; the
+resumes where it stopped (same profile and code; a record of other model bytes is run again,
+``runner.stale_records``). ``results.json`` holds every table; the
 honesty checks are part of it and of the report, and a failed check makes the command exit non-zero.
 """
 

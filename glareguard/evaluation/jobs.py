@@ -82,6 +82,16 @@ class TrialSpec:
         )
 
 
+def model_file(spec: TrialSpec) -> Path | None:
+    """The ONNX file whose R the spec's trial runs on; None when it runs on none (a method without
+    reliability maps, or the oracle)."""
+    if spec.method.partition(":")[0] not in RELIABILITY_METHODS or spec.model == ORACLE_MODEL:
+        return None
+    from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH
+
+    return Path(spec.model) if spec.model else DEFAULT_MODEL_PATH
+
+
 @dataclass
 class _Cache:
     estimators: dict[str, Any] = field(default_factory=dict)

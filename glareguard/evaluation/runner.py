@@ -2,7 +2,9 @@
 
 Workers are separate processes (``multiprocessing`` spawn context) each pinned to one BLAS / ONNX thread,
 so ``workers`` = number of cores used. Records already present in ``done`` (a previous partial run) are
-not re-run.
+not re-run, except a record of a trial that runs a model file (``jobs.model_file``) whose
+``model_sha256`` is not that file's now: a model replaced at the same path (the key holds the path, not
+the bytes) or a record from before the field. Those trials are run again and counted in one line.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from glareguard.evaluation.jobs import TrialSpec, run_spec
+from glareguard.evaluation.jobs import TrialSpec, model_file, run_spec
+from glareguard.services.reliability.model_file import file_sha256
 
 
 def _init_worker() -> None:
@@ -38,9 +41,29 @@ def _run(spec: TrialSpec) -> dict[str, Any]:
     # A failing trial must not kill an hour-long run: it comes back as an error record, which the
     # tables leave out and the report counts.
     try:
-        return run_spec(spec)
+        rec = run_spec(spec)
     except Exception as exc:
         return {"key": spec.key, "error": f"{type(exc).__name__}: {exc}"}
+    path = model_file(spec)
+    if path is not None:
+        rec["model_sha256"] = file_sha256(path)
+    return rec
+
+
+def stale_records(specs: Iterable[TrialSpec], done: dict[str, dict[str, Any]]) -> list[str]:
+    """Keys of ``done`` records that ran another model file than the one their spec names now."""
+    shas: dict[Path, str | None] = {}
+    stale = []
+    for spec in specs:
+        rec = done.get(spec.key)
+        path = model_file(spec)
+        if rec is None or path is None:
+            continue
+        if path not in shas:
+            shas[path] = file_sha256(path) if path.is_file() else None
+        if shas[path] is None or rec.get("model_sha256") != shas[path]:
+            stale.append(spec.key)
+    return stale
 
 
 def json_safe(obj: Any) -> Any:
@@ -93,7 +116,11 @@ def run_specs(
     With ``deadline_unix_s`` no trial starts after that time (running ones finish), so a table may end
     up with fewer trials than planned; its N column says how many ran.
     """
+    specs = list(specs)
     records: dict[str, dict[str, Any]] = {k: v for k, v in (done or {}).items() if "error" not in v}
+    stale = stale_records(specs, records)
+    for key in stale:
+        del records[key]
     todo = [s for s in specs if s.key not in records]
 
     def allowed() -> bool:
@@ -107,6 +134,11 @@ def run_specs(
         TimeRemainingColumn(),
     )
     with Progress(*columns) as progress:
+        if stale:
+            progress.console.print(
+                f"{len(stale)} earlier record(s) ran another model file than the one named now "
+                "(or say not which): run again"
+            )
         task = progress.add_task(description, total=len(todo))
 
         def take(rec: dict[str, Any]) -> None:

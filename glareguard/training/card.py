@@ -13,7 +13,6 @@ the model JSON's ``metrics`` and records which command wrote them, so no figure 
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -29,15 +28,6 @@ CORPUS_TABLETOP = 4
 CORPUS_COMMAND = (
     f"python -m glareguard.training.sim_corpus CORPUS {CORPUS_FRAMES} {CORPUS_SEEDS} {CORPUS_TABLETOP}"
 )
-
-
-def file_sha256(path: Path) -> str:
-    """SHA-256 of a file: ties the figures to the exact model bytes they were measured on."""
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def split_by_scene(names: list[str], scene_of: dict[str, str]) -> tuple[list[str], list[str]]:

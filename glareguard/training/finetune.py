@@ -29,7 +29,6 @@ Rules:
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable
@@ -53,7 +52,12 @@ from torch import nn
 from glareguard import metrics
 from glareguard.errors import ConfigError, ModelError, RecordingError
 from glareguard.services.reliability.estimator import ReliabilityEstimator
-from glareguard.services.reliability.model_file import ModelMetadata, read_metadata, write_metadata
+from glareguard.services.reliability.model_file import (
+    ModelMetadata,
+    file_sha256,
+    read_metadata,
+    write_metadata,
+)
 from glareguard.services.reliability.resize import resize_bilinear, resize_nearest
 from glareguard.training.cache import CachedSequence, SequenceArrays, build_cache, open_cache
 from glareguard.training.finetune_plan import FinetuneSettings, TimeSplit, plan_finetune
@@ -367,10 +371,6 @@ def score_heldout(
 
 
 # --- the run -----------------------------------------------------------------------------------
-
-
-def file_sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 @dataclass

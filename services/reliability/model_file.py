@@ -8,6 +8,7 @@ from its graph. Every failure names the file and what is wrong, as a ``ModelErro
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -57,6 +58,15 @@ class ModelMetadata(BaseModel):
     parameters: int | None = None
     gflops: float | None = None
     metrics: dict[str, Any] = Field(default_factory=dict)
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file: ties figures and records to the exact model bytes they were measured on."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def metadata_path(model_path: Path) -> Path:

@@ -394,17 +394,15 @@ def resize_cmd(
     path = resize_model(model, out, hw[0], hw[1], model_id)
     console.print(f"wrote {path} ({hw[0]}x{hw[1]})")
     if tau_from is not None:
-        from glareguard.recording import read_info
         from glareguard.services.reliability.estimator import ReliabilityEstimator
         from glareguard.services.reliability.model_file import read_metadata, write_metadata
         from glareguard.training.cache import read_splits
-        from glareguard.training.card import split_by_scene
+        from glareguard.training.card import split_corpus_by_scene
         from glareguard.training.evaluate import evaluate_sequences
 
         val = read_splits(tau_from).get("val") or []
         # as training picks it: on the navigation sequences (the frames fusion applies tau_R to)
-        nav, _ = split_by_scene(val, {n: str(read_info(tau_from / n).get("scene", "")) for n in val})
-        names = nav or val
+        names = split_corpus_by_scene(tau_from, val)[0] or val
         res = evaluate_sequences(ReliabilityEstimator(path), [tau_from / n for n in names])
         meta = read_metadata(path)
         assert meta is not None
@@ -440,7 +438,6 @@ def card_cmd(
 
     check_out_file(out)
     from glareguard.errors import RecordingError
-    from glareguard.recording import read_info
     from glareguard.services.reliability.estimator import ReliabilityEstimator
     from glareguard.services.reliability.model_file import file_sha256
     from glareguard.training.cache import read_splits
@@ -450,7 +447,7 @@ def card_cmd(
         CORPUS_SEEDS,
         CORPUS_TABLETOP,
         card_metrics,
-        split_by_scene,
+        split_corpus_by_scene,
         write_card_metrics,
     )
     from glareguard.training.evaluate import evaluate_real, evaluate_sequences
@@ -474,8 +471,7 @@ def card_cmd(
     for split in ("val", "test"):
         if not splits.get(split):
             raise RecordingError(f"{corpus / 'splits.json'}: split {split!r} lists no sequences")
-        scene_of = {n: str(read_info(corpus / n).get("scene", "")) for n in splits[split]}
-        nav, table = split_by_scene(splits[split], scene_of)
+        nav, table = split_corpus_by_scene(corpus, splits[split])
         if not nav:
             raise RecordingError(f"{corpus / 'splits.json'}: split {split!r} lists no navigation sequences")
         t0 = time.perf_counter()

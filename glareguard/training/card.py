@@ -39,6 +39,13 @@ def split_by_scene(names: list[str], scene_of: dict[str, str]) -> tuple[list[str
     return [n for n in names if n not in table], table
 
 
+def split_corpus_by_scene(corpus: Path, names: list[str]) -> tuple[list[str], list[str]]:
+    """``split_by_scene`` with each recording's scene read from its ``info.yaml`` in ``corpus``."""
+    from glareguard.recording import read_info
+
+    return split_by_scene(names, {n: str(read_info(corpus / n).get("scene", "")) for n in names})
+
+
 def card_metrics(
     val: dict[str, Any],
     test: dict[str, Any],

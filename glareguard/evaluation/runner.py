@@ -41,29 +41,30 @@ def _run(spec: TrialSpec) -> dict[str, Any]:
     # A failing trial must not kill an hour-long run: it comes back as an error record, which the
     # tables leave out and the report counts.
     try:
-        rec = run_spec(spec)
+        return run_spec(spec)
     except Exception as exc:
         return {"key": spec.key, "error": f"{type(exc).__name__}: {exc}"}
-    path = model_file(spec)
-    if path is not None:
-        rec["model_sha256"] = file_sha256(path)
-    return rec
 
 
-def stale_records(specs: Iterable[TrialSpec], done: dict[str, dict[str, Any]]) -> list[str]:
-    """Keys of ``done`` records that ran another model file than the one their spec names now."""
-    shas: dict[Path, str | None] = {}
-    stale = []
+def model_shas(specs: Iterable[TrialSpec]) -> dict[str, str | None]:
+    """Spec key -> SHA-256 of the model file its trial runs (None: the file is missing), for the specs
+    that run one; each file is read once."""
+    by_path: dict[Path, str | None] = {}
+    out: dict[str, str | None] = {}
     for spec in specs:
-        rec = done.get(spec.key)
         path = model_file(spec)
-        if rec is None or path is None:
+        if path is None:
             continue
-        if path not in shas:
-            shas[path] = file_sha256(path) if path.is_file() else None
-        if shas[path] is None or rec.get("model_sha256") != shas[path]:
-            stale.append(spec.key)
-    return stale
+        if path not in by_path:
+            by_path[path] = file_sha256(path) if path.is_file() else None
+        out[spec.key] = by_path[path]
+    return out
+
+
+def stale_records(shas: dict[str, str | None], done: dict[str, dict[str, Any]]) -> list[str]:
+    """Keys of ``done`` records that ran other bytes than the model file their spec names now
+    (``shas`` from ``model_shas``)."""
+    return [k for k, sha in shas.items() if k in done and (sha is None or done[k].get("model_sha256") != sha)]
 
 
 def json_safe(obj: Any) -> Any:
@@ -117,8 +118,9 @@ def run_specs(
     up with fewer trials than planned; its N column says how many ran.
     """
     specs = list(specs)
+    shas = model_shas(specs)
     records: dict[str, dict[str, Any]] = {k: v for k, v in (done or {}).items() if "error" not in v}
-    stale = stale_records(specs, records)
+    stale = stale_records(shas, records)
     for key in stale:
         del records[key]
     todo = [s for s in specs if s.key not in records]
@@ -142,6 +144,8 @@ def run_specs(
         task = progress.add_task(description, total=len(todo))
 
         def take(rec: dict[str, Any]) -> None:
+            if shas.get(rec["key"]) is not None and "error" not in rec:
+                rec["model_sha256"] = shas[rec["key"]]  # the bytes this run read (model_shas)
             records[rec["key"]] = rec
             if "error" in rec:
                 progress.console.print(f"[bold red]trial failed[/] {rec['key']}: {rec['error']}")

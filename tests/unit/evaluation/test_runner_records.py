@@ -12,7 +12,7 @@ import pytest
 
 from glareguard.evaluation import runner
 from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec, model_file
-from glareguard.evaluation.runner import run_specs, stale_records
+from glareguard.evaluation.runner import model_shas, run_specs, stale_records
 from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH, file_sha256
 from tests.unit.reliability.conftest import make_model
 
@@ -43,11 +43,11 @@ def test_records_of_other_model_bytes_are_stale(tmp_path: Path) -> None:
         specs["oracle"].key: {"key": specs["oracle"].key},  # runs no file
         specs["baseline"].key: {"key": specs["baseline"].key},  # runs no file
     }
-    assert stale_records(specs.values(), done) == [specs["rate"].key]
+    assert stale_records(model_shas(specs.values()), done) == [specs["rate"].key]
     del done[specs["drm"].key]["model_sha256"]  # a record from before the field: not known to match
-    assert stale_records(specs.values(), done) == [specs["drm"].key, specs["rate"].key]
+    assert stale_records(model_shas(specs.values()), done) == [specs["drm"].key, specs["rate"].key]
     (tmp_path / "m.onnx").unlink()
-    assert set(stale_records(specs.values(), done)) == {specs["drm"].key, specs["rate"].key}
+    assert set(stale_records(model_shas(specs.values()), done)) == {specs["drm"].key, specs["rate"].key}
 
 
 def test_run_specs_runs_stale_records_again(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -65,5 +65,6 @@ def test_a_new_record_names_the_model_bytes(tmp_path: Path, monkeypatch: pytest.
     model = make_model(tmp_path / "m.onnx", metadata={"input_height": 16, "input_width": 32})
     specs = _specs(model)
     monkeypatch.setattr(runner, "run_spec", lambda spec: {"key": spec.key, "FOR": 0.0})
-    assert runner._run(specs["drm"])["model_sha256"] == file_sha256(model)
-    assert "model_sha256" not in runner._run(specs["baseline"])
+    out = run_specs([specs["drm"], specs["baseline"]], 1)
+    assert out[specs["drm"].key]["model_sha256"] == file_sha256(model)
+    assert "model_sha256" not in out[specs["baseline"].key]

@@ -22,6 +22,7 @@ from glareguard.services.reliability.model_file import (
     ModelMetadata,
     check_io,
     check_model_file,
+    file_sha256,
     read_metadata,
 )
 from glareguard.services.reliability.resize import resize_bilinear, resize_nearest
@@ -178,6 +179,7 @@ class ReliabilityEstimator:
         self.spin = spin
         self._session: Any = None
         self._meta: ModelMetadata | None = None
+        self._sha256: str | None = None
 
     def setup(self) -> None:
         """Load and validate the model once; ``ModelError`` naming the file if anything is wrong."""
@@ -222,6 +224,8 @@ class ReliabilityEstimator:
                 f"expected {INPUT_NAME!r} -> {OUTPUT_NAME!r}"
             )
         self._session, self._meta = session, meta
+        # which bytes run, not only which name: a retrained model keeps its file name and model_id
+        self._sha256 = file_sha256(path)
 
     @property
     def metadata(self) -> ModelMetadata:
@@ -236,6 +240,13 @@ class ReliabilityEstimator:
     @property
     def tau_r(self) -> float:
         return self.metadata.tau_r
+
+    @property
+    def model_sha256(self) -> str:
+        """SHA-256 (hex) of the ONNX file that ``setup`` loaded."""
+        if self._sha256 is None:
+            raise ModelError("ReliabilityEstimator.setup() was not called")
+        return self._sha256
 
     @property
     def providers(self) -> list[str]:

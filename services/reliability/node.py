@@ -43,6 +43,8 @@ class Estimator(Protocol):
     def model_id(self) -> str: ...
     @property
     def tau_r(self) -> float: ...
+    @property
+    def model_sha256(self) -> str: ...
     def setup(self) -> None: ...
     def predict_wire(
         self,
@@ -84,6 +86,8 @@ class ReliabilityNode:
             warm_up(estimator)
             self.base.log.info("reliability model ready in %.1f s", time.perf_counter() - t0)
         self.base.mode = estimator.model_id
+        # /health shows which model file runs on which host: the id alone survives a retrain
+        self.base.detail = f"model {estimator.model_id} sha256 {estimator.model_sha256}"
         self._frames = transport.subscribe(keys.rgbd(rid), capacity=settings.frame_buffer)
         self._pub = transport.publisher(keys.reliability(rid))
         # per camera of the rig: each camera's seq counts on its own and its temporal term is its own

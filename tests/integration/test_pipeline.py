@@ -6,6 +6,7 @@ restarting it recovers."""
 
 from __future__ import annotations
 
+import hashlib
 import signal
 import subprocess
 import sys
@@ -60,6 +61,9 @@ def test_pipeline_end_to_end_bad_messages_kill_and_restart(tmp_path: Path, model
     )
     with Supervisor(opts) as sup:
         wait_for(lambda: get_health(base)[0] == 200, 120.0, "/health 200 after start-up")
+        # /health names the bytes the reliability service runs, hashed independently here
+        served = get_health(base)[1]["services"]["reliability"]["detail"]
+        assert served == f"model {model.stem} sha256 {hashlib.sha256(model.read_bytes()).hexdigest()}"
         # a subscriber in another process (this one) receives costmaps on the documented key
         with ZenohTransport(BusSettings(mode="peer", connect=[router])) as bus:
             sub = bus.subscribe(keys.costmap(RID), capacity=64)

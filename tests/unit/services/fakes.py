@@ -44,6 +44,7 @@ class FakeEstimator:
 
     model_id = "fake-drm"
     tau_r = 0.3
+    model_sha256 = "ab" * 32
 
     def __init__(self) -> None:
         self.calls: list[tuple[bool, bool]] = []

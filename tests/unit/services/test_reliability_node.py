@@ -33,6 +33,7 @@ def rig(
 def test_serves_a_frame_with_same_seq_model_and_timings() -> None:
     node, est, bus, out = rig()
     assert est.set_up and node.base.mode == "fake-drm"
+    assert node.base.detail == f"model fake-drm sha256 {'ab' * 32}"
     bus.publisher(keys.rgbd(RID)).put(codec.encode(frame(3)))
     assert node.step(0.0) is True
     rm = codec.decode(out.recv(0.0).payload, ReliabilityMap)  # type: ignore[attr-defined]

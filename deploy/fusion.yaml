@@ -18,8 +18,9 @@ fusion:
   # shipped for fewer collisions at L2 in closed loop, same estimator and gate: the comparison is in
   # docs/evaluation/report.md (numbers in docs/evaluation/results.json, reading in docs/evaluation/README.md).
   rgf: {mode: weighted_gate, lambda_: 0.85, tau_r: 0.3, rule: rate}
-  # pane completion (services/fusion/panes.py; off in the library, not the paper's): on for 90.5 % success and 2
-  # collisions against 76.2 % and 3 at L2 (Table VI, N = 21); a rig on a 2-core CPU cannot afford it
+  # pane completion (services/fusion/panes.py; off in the library, not the paper's): chosen with the previous
+  # model (90.5 % success / 2 collisions against 76.2 % / 3 at L2, Table VI, N = 21); with the model shipped
+  # since 2026-12-25 it gains nothing (76.2 % / 2 against 76.2 % / 1 without it); a rig on a 2-core CPU cannot afford it
   # (deploy/multicam.yaml turns it off for `glareguard up --cameras N`; measurements in docs/fusion.md)
   panes: {enabled: true}
   hysteresis: {t_on: 0.7, t_off: 0.5}

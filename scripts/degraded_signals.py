@@ -43,7 +43,7 @@ def signals(d, r, T, intr, state, origin, res, pose, prob, gt):
     out: dict[str, Any] = {}
     valid = (d >= 0.17) & (d <= 10.0)
     n = d.size
-    for tau in (0.3, 0.5):
+    for tau in (0.3, 0.5, 0.7, 0.9):
         low = r < tau
         out[f"valid_{tau}"] = float((valid & low).sum() / max(valid.sum(), 1))
         out[f"all_{tau}"] = float(((valid & low) | ~valid).sum() / n)
@@ -99,6 +99,12 @@ def signals(d, r, T, intr, state, origin, res, pose, prob, gt):
             out[f"pg_{L}_{hw}_cells"] = int(gc.size)
             out[f"pa_{L}_{hw}_cells"] = int(ac.size)
             out[f"pgo_{L}_{hw}_cells"] = int(only.size)
+            if hw == 0.3 and L != 0.8:  # the shipped path with the trigger's own R threshold
+                for tau in (0.5, 0.7, 0.9):
+                    lo = r < tau
+                    gt_ = np.unique(_cells(wx, wy, inc & lo, res))
+                    at_ = np.unique(_cells(wx, wy, inc & ~lo, res))
+                    out[f"pgo_{L}_{hw}_t{tau}_cells"] = int(np.setdiff1d(gt_, at_).size)
     # Pixels whose ray would meet the floor inside the path ahead.
     dwx = T[0, 0] * u[None, :] + T[0, 1] * v[:, None] + T[0, 2]
     dwy = T[1, 0] * u[None, :] + T[1, 1] * v[:, None] + T[1, 2]
@@ -145,8 +151,16 @@ def signals(d, r, T, intr, state, origin, res, pose, prob, gt):
     return out
 
 
+def _cells(wx: Any, wy: Any, sel: Any, res: float) -> Any:
+    """One integer key per world cell of the selected points."""
+    return np.floor(wy[sel] / res).astype(np.int64) * 100003 + np.floor(wx[sel] / res).astype(np.int64)
+
+
 def sig(s: dict[str, Any], name: str) -> float:
-    """A named signal from a traced step (derived names: pgor_L_HW, nearfrac_D, flu_L)."""
+    """A named signal from a traced step (derived names: pgor_L_HW, pgort_L_HW_T, nearfrac_D, flu_L)."""
+    if name.startswith("pgort_"):  # the path trigger counting R below its own threshold t
+        _, L, hw, t = name.split("_")
+        return s[f"pgo_{L}_{hw}_t{t}_cells"] / (round(float(L) / CELL) * round(2 * float(hw) / CELL))
     if name.startswith("pgor_"):  # the path trigger: gated-only path cells / path cells
         _, L, hw = name.split("_")
         return s[f"pgo_{L}_{hw}_cells"] / (round(float(L) / CELL) * round(2 * float(hw) / CELL))

@@ -58,12 +58,23 @@ TRIGGERS: dict[str, tuple[str, ...]] = {
         "degraded.path_half_width_m=0.3",
         "degraded.release_frames=0",
     ),
-    # Path trigger with a stricter threshold and a 2 s release delay (60 camera frames).
-    "path": (
+    # Path trigger, on 0.1 with a 2 s release delay (60 camera frames): calibrated for the model
+    # shipped until 2026-12-25, silent with the table-top model.
+    "path-0.1": (
         "degraded.trigger=path",
         "degraded.alpha=0.2",
         "degraded.on_ratio=0.1",
         "degraded.off_ratio=0.07",
+        "degraded.path_length_m=1.2",
+        "degraded.path_half_width_m=0.3",
+        "degraded.release_frames=60",
+    ),
+    # The library default: the path trigger re-calibrated for the table-top model (on 0.05, 2 s release).
+    "path": (
+        "degraded.trigger=path",
+        "degraded.alpha=0.2",
+        "degraded.on_ratio=0.05",
+        "degraded.off_ratio=0.035",
         "degraded.path_length_m=1.2",
         "degraded.path_half_width_m=0.3",
         "degraded.release_frames=60",
@@ -98,6 +109,9 @@ KEEP = (
     "obstacle_recall",
     "low_ratio_mean",
     "wall_s",
+    # what run_specs checks on resume: without them every cached trial would be run again
+    "model_sha256",
+    "settings_sha256",
 )
 
 

@@ -12,6 +12,8 @@ Table V's trial 3 j + index(c).
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -121,6 +123,29 @@ def fusion_settings_for(spec: TrialSpec, nav: NavSettings) -> FusionSettings:
         raise ConfigError(f"invalid fusion overrides {spec.fusion_overrides}: {exc}") from exc
 
 
+def trial_nav_settings(spec: TrialSpec) -> NavSettings:
+    """The navigation settings of the spec's trial: the library's, with its slow-down policy on or off."""
+    return NavSettings(slowdown=SlowdownSettings(enabled=spec.slowdown))
+
+
+def settings_sha256(spec: TrialSpec) -> str:
+    """SHA-256 of the fusion and navigation settings the spec's trial resolves to now.
+
+    The trial key holds the overrides, not the library defaults they apply to, so a changed default
+    would otherwise leave earlier records standing for a trial that now runs differently. With the
+    slow-down policy off the degraded-mode thresholds and the slow-down policy do not steer the robot,
+    so they are left out: a re-calibrated trigger re-runs the trials it drives, not every trial.
+    """
+    nav = trial_nav_settings(spec)
+    fusion = fusion_settings_for(spec, nav).model_dump(mode="json")
+    nav_data = nav.model_dump(mode="json")
+    if not spec.slowdown:
+        del fusion["degraded"]
+        del nav_data["slowdown"]
+    text = json.dumps({"fusion": fusion, "nav": nav_data}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
 def make_engine(spec: TrialSpec, settings: FusionSettings, intr: Intrinsics) -> CostmapEngine:
     """The engine of the spec's method; ``drm_rgf:<variant>`` is drm_rgf with that update rule."""
     base, _, variant = spec.method.partition(":")
@@ -160,7 +185,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
     """Run one trial; returns a JSON-friendly record (see ``glareguard.evaluation.tables``)."""
     t_start = time.perf_counter()
     rig = trial_rig(spec.cameras)
-    nav = NavSettings(slowdown=SlowdownSettings(enabled=spec.slowdown))
+    nav = trial_nav_settings(spec)
     scene, profile = build_scene(spec.scene, spec.scene_seed, spec.glare)
     if spec.artifact_clock != "frames":
         base = profile if profile is not None else glare_profile(scene.category, spec.glare)
@@ -255,6 +280,7 @@ def run_spec(spec: TrialSpec) -> dict[str, Any]:
         "recoveries": res.recoveries,
         "degraded_time_s": res.degraded_time_s,
         "trigger_time_s": res.trigger_time_s,
+        "trigger_settings": fs.degraded.model_dump(mode="json"),  # what trigger_time_s was measured with
         "pause_time_s": res.pause_time_s,
         "frames": len(perception.t_fusion_s),
         "camera_frames_per_step": perception.frames_per_step,

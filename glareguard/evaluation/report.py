@@ -356,15 +356,19 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         ]
     for m, c in (r.get("degraded_l0") or {}).items():
         label = paper.METHOD_LABELS.get(m, m)
+        other = c.get("other_trigger", 0)
+        left_out = (
+            f" {other} record(s) measured another trigger's thresholds and are not counted." if other else ""
+        )
         if not c["trials"]:
             out.append(
-                f"Clean L0 drives ({label}): trigger time not recorded (records older than the field)."
+                f"Clean L0 drives ({label}): trigger time not measured with the current trigger.{left_out}"
             )
             continue
         out.append(
             f"Clean L0 drives ({label}, Table V's trials, policy off): the trigger was on "
             f"{_f(c['trigger_share_pct'], 1)} % of the time, in {c['trials_with_trigger']} of {c['trials']} trials "
-            "(it must stay 0: a degraded mode that fires on clean drives only costs time)."
+            f"(it must stay 0: a degraded mode that fires on clean drives only costs time).{left_out}"
         )
     if r.get("degraded_l0"):
         out.append("")

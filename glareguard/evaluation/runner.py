@@ -3,8 +3,10 @@
 Workers are separate processes (``multiprocessing`` spawn context) each pinned to one BLAS / ONNX thread,
 so ``workers`` = number of cores used. Records already present in ``done`` (a previous partial run) are
 not re-run, except a record of a trial that runs a model file (``jobs.model_file``) whose
-``model_sha256`` is not that file's now: a model replaced at the same path (the key holds the path, not
-the bytes) or a record from before the field. Those trials are run again and counted in one line.
+``model_sha256`` is not that file's now (a model replaced at the same path: the key holds the path,
+not the bytes), and a record whose ``settings_sha256`` is not its spec's now (``jobs.settings_sha256``:
+a library default changed under the key's overrides), or that predates either field. Those trials are
+run again and counted in one line.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from glareguard.evaluation.jobs import TrialSpec, model_file, run_spec
+from glareguard.evaluation.jobs import TrialSpec, model_file, run_spec, settings_sha256
 from glareguard.services.reliability.model_file import file_sha256
 
 
@@ -65,6 +67,17 @@ def stale_records(shas: dict[str, str | None], done: dict[str, dict[str, Any]]) 
     """Keys of ``done`` records that ran other bytes than the model file their spec names now
     (``shas`` from ``model_shas``)."""
     return [k for k, sha in shas.items() if k in done and (sha is None or done[k].get("model_sha256") != sha)]
+
+
+def settings_shas(specs: Iterable[TrialSpec]) -> dict[str, str]:
+    """Spec key -> ``jobs.settings_sha256`` of the spec."""
+    return {spec.key: settings_sha256(spec) for spec in specs}
+
+
+def stale_settings(shas: dict[str, str], done: dict[str, dict[str, Any]]) -> list[str]:
+    """Keys of ``done`` records made under other settings than their spec resolves to now
+    (``shas`` from ``settings_shas``)."""
+    return [k for k, sha in shas.items() if k in done and done[k].get("settings_sha256") != sha]
 
 
 def json_safe(obj: Any) -> Any:
@@ -119,8 +132,9 @@ def run_specs(
     """
     specs = list(specs)
     shas = model_shas(specs)
+    settings = settings_shas(specs)
     records: dict[str, dict[str, Any]] = {k: v for k, v in (done or {}).items() if "error" not in v}
-    stale = stale_records(shas, records)
+    stale = list(dict.fromkeys(stale_records(shas, records) + stale_settings(settings, records)))
     for key in stale:
         del records[key]
     todo = [s for s in specs if s.key not in records]
@@ -138,14 +152,17 @@ def run_specs(
     with Progress(*columns) as progress:
         if stale:
             progress.console.print(
-                f"{len(stale)} earlier record(s) ran another model file than the one named now "
-                "(or say not which): run again"
+                f"{len(stale)} earlier record(s) ran another model file or other settings than "
+                "their trial names now (or say not which): run again"
             )
         task = progress.add_task(description, total=len(todo))
 
         def take(rec: dict[str, Any]) -> None:
-            if shas.get(rec["key"]) is not None and "error" not in rec:
-                rec["model_sha256"] = shas[rec["key"]]  # the bytes this run read (model_shas)
+            if "error" not in rec:
+                if shas.get(rec["key"]) is not None:
+                    rec["model_sha256"] = shas[rec["key"]]  # the bytes this run read (model_shas)
+                if rec["key"] in settings:
+                    rec["settings_sha256"] = settings[rec["key"]]
             records[rec["key"]] = rec
             if "error" in rec:
                 progress.console.print(f"[bold red]trial failed[/] {rec['key']}: {rec['error']}")

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from glareguard import metrics
-from glareguard.evaluation.jobs import TrialSpec
+from glareguard.evaluation.jobs import TrialSpec, fusion_settings_for, trial_nav_settings
 from glareguard.evaluation.paper import TABLE_V as PAPER_V
 from glareguard.evaluation.plan import TABLE_V_METHODS, EvalPlan
 from glareguard.navsim import metrics as nav
@@ -154,7 +154,7 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
     degraded = degraded_table(plan.degraded)
     degraded_oracle = degraded_table(plan.degraded_oracle)
     degraded_l0 = {
-        m: trigger_check(_recs(records, specs))
+        m: l0_trigger_check(records, specs)
         for (lv, m), specs in plan.table_v.items()
         if lv == "L0" and m.partition(":")[0] == "drm_rgf"
     }
@@ -188,6 +188,26 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
         "degraded_oracle": degraded_oracle,
         "degraded_l0": degraded_l0,
     }
+
+
+def l0_trigger_check(records: dict[str, Record], specs: Sequence[TrialSpec]) -> dict[str, Any]:
+    """``trigger_check`` over the records that ran the trigger their spec resolves to now.
+
+    A policy-off record stays valid when the trigger's thresholds change (its trial is the same), but
+    its ``trigger_time_s`` was measured with the thresholds of its run (``trigger_settings``): those
+    records are left out and counted in ``other_trigger``, never reported as this trigger's time.
+    """
+    kept: list[Record] = []
+    other = 0
+    for spec, rec in ((s, records[s.key]) for s in specs if s.key in records):
+        if "error" in rec:
+            continue
+        want = fusion_settings_for(spec, trial_nav_settings(spec)).degraded.model_dump(mode="json")
+        if rec.get("trigger_settings") == want:
+            kept.append(rec)
+        else:
+            other += 1
+    return {**trigger_check(kept), "other_trigger": other}
 
 
 def trigger_check(recs: Sequence[Record]) -> dict[str, Any]:

@@ -154,8 +154,10 @@ class DegradedSettings(_Section):
 
     trigger: DegradedTrigger = "path"
     alpha: float = Field(0.2, gt=0.0, le=1.0)
-    on_ratio: float = Field(0.1, ge=0.0, le=1.0)
-    off_ratio: float = Field(0.07, ge=0.0, le=1.0)
+    # calibrated for the shipped DRM-Net (docs/degraded-mode.md): a retrained model changes the
+    # ratio's distribution, and the previous model's 0.1 / 0.07 never fired with this one
+    on_ratio: float = Field(0.05, ge=0.0, le=1.0)
+    off_ratio: float = Field(0.035, ge=0.0, le=1.0)
     denominator: DegradedDenominator = "valid"
     release_frames: int = Field(60, ge=0)
     path_length_m: float = Field(1.2, gt=0.0, le=10.0)

@@ -1,7 +1,8 @@
-"""Resuming from a records file: a record is reused only for the model bytes it ran on.
+"""Resuming from a records file: a record is reused only for the model bytes and settings it ran with.
 
-A trial key names the model by path, so a model replaced at the same path would otherwise be scored
-with the old model's records, silently."""
+A trial key names the model by path and holds the overrides, not the defaults they apply to, so a
+model replaced at the same path, or a changed library default, would otherwise be scored with the old
+records, silently."""
 
 from __future__ import annotations
 
@@ -10,9 +11,10 @@ from typing import Any
 
 import pytest
 
-from glareguard.evaluation import runner
-from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec, model_file
-from glareguard.evaluation.runner import model_shas, run_specs, stale_records
+from glareguard.evaluation import degraded_study, jobs, runner
+from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec, model_file, settings_sha256
+from glareguard.evaluation.runner import model_shas, run_specs, settings_shas, stale_records, stale_settings
+from glareguard.services.fusion.settings import FusionSettings
 from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH, file_sha256
 from tests.unit.reliability.conftest import make_model
 
@@ -53,12 +55,17 @@ def test_records_of_other_model_bytes_are_stale(tmp_path: Path) -> None:
 def test_run_specs_runs_stale_records_again(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     model = make_model(tmp_path / "m.onnx", metadata={"input_height": 16, "input_width": 32})
     specs = _specs(model)
-    done = {s.key: {"key": s.key, "model_sha256": file_sha256(model)} for s in (specs["drm"], specs["rate"])}
+    done = {
+        s.key: {"key": s.key, "model_sha256": file_sha256(model), "settings_sha256": settings_sha256(s)}
+        for s in (specs["drm"], specs["rate"], specs["oracle"], specs["baseline"])
+    }
     done[specs["rate"].key]["model_sha256"] = "f" * 64
+    done[specs["oracle"].key]["settings_sha256"] = "e" * 64
+    del done[specs["baseline"].key]["settings_sha256"]  # a record from before the field
     # a deadline in the past runs nothing: what comes back is what was reused
-    out = run_specs([specs["drm"], specs["rate"]], 1, done, deadline_unix_s=0.0)
+    out = run_specs(specs.values(), 1, done, deadline_unix_s=0.0)
     assert set(out) == {specs["drm"].key}
-    assert "1 earlier record(s) ran another model file" in capsys.readouterr().out
+    assert "3 earlier record(s) ran another model file or other settings" in capsys.readouterr().out
 
 
 def test_a_new_record_names_the_model_bytes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -68,3 +75,40 @@ def test_a_new_record_names_the_model_bytes(tmp_path: Path, monkeypatch: pytest.
     out = run_specs([specs["drm"], specs["baseline"]], 1)
     assert out[specs["drm"].key]["model_sha256"] == file_sha256(model)
     assert "model_sha256" not in out[specs["baseline"].key]
+    for name in ("drm", "baseline"):
+        assert out[specs[name].key]["settings_sha256"] == settings_sha256(specs[name])
+
+
+def _with_default(monkeypatch: pytest.MonkeyPatch, section: str, field: str, value: float) -> None:
+    """Stand in for a changed library default: every trial's settings get ``value``."""
+    resolve = jobs.fusion_settings_for
+
+    def changed(spec: TrialSpec, nav: Any) -> FusionSettings:
+        fs = resolve(spec, nav)
+        part = getattr(fs, section).model_copy(update={field: value})
+        return fs.model_copy(update={section: part})
+
+    monkeypatch.setattr(jobs, "fusion_settings_for", changed)
+
+
+def test_a_changed_default_makes_the_records_it_affects_stale(monkeypatch: pytest.MonkeyPatch) -> None:
+    off = TrialSpec("L2", "drm_rgf", "mirror", 0)
+    on = TrialSpec("L2", "drm_rgf", "mirror", 0, slowdown=True)
+    before = settings_shas([off, on])
+    done = {k: {"key": k, "settings_sha256": sha} for k, sha in before.items()}
+    assert stale_settings(before, done) == []
+    # the trigger threshold steers only trials with the slow-down policy on
+    _with_default(monkeypatch, "degraded", "on_ratio", 0.2)
+    assert stale_settings(settings_shas([off, on]), done) == [on.key]
+    # a fusion default every trial uses makes every record stale
+    _with_default(monkeypatch, "rgf", "lambda_", 0.5)
+    assert stale_settings(settings_shas([off, on]), done) == [off.key, on.key]
+
+
+def test_the_degraded_study_cache_keeps_what_a_resume_checks() -> None:
+    spec = TrialSpec("L2", "drm_rgf", "mirror", 0, slowdown=True)
+    rec = {"key": spec.key, "outcome": "success", "model_sha256": "a" * 64, "samples": [1, 2]}
+    rec["settings_sha256"] = settings_sha256(spec)
+    kept = degraded_study.compact(rec)
+    assert kept["model_sha256"] == "a" * 64 and kept["settings_sha256"] == rec["settings_sha256"]
+    assert "samples" not in kept

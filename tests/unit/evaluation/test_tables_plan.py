@@ -8,6 +8,7 @@ from glareguard.evaluation.profiles import get_profile
 from glareguard.evaluation.report import render
 from glareguard.evaluation.scenes import build_scene
 from glareguard.evaluation.tables import build_tables, goal_checks, honesty_checks, summarize
+from glareguard.services.fusion.settings import DegradedSettings
 
 
 def rec(key, outcome="success", dist=10.0, opt=8.0, stops=0, FOR=0.01, FSR=0.9, rec_=0.95, t=20.0, **kw):
@@ -146,7 +147,7 @@ def test_tables_and_report_from_fake_records(tmp_path):
     assert tables["table_v"]["L2"]["drm_rgf:rate"]["trials"] == 1
     assert "DRM+RGF, `rate` rule" in md and "| Goal | Paper rule | Met | `rate` rule | Met |" in md
     assert "false_obstacle_rate" in md  # definitions printed from the code
-    assert "Clean L0 drives (DRM+RGF): trigger time not recorded" in md  # fake records lack the field
+    assert "Clean L0 drives (DRM+RGF): trigger time not measured with the current trigger" in md  # no field
 
 
 def test_profiles_and_scenes():
@@ -190,10 +191,17 @@ def test_l0_trigger_check_from_table_v_records():
 
     prof = get_profile("tiny")
     plan = build_plan(prof, None)
-    records = {s.key: rec(s.key, trigger_time_s=0.0) for s in plan.all_specs()}
+    now = DegradedSettings().model_dump(mode="json")
+    records = {s.key: rec(s.key, trigger_time_s=0.0, trigger_settings=now) for s in plan.all_specs()}
     first_l0 = plan.table_v[("L0", "drm_rgf")][0].key
     records[first_l0]["trigger_time_s"] = 2.0
     tables = build_tables(plan, records, 0.3)
     assert set(tables["degraded_l0"]) == {"drm_rgf", "drm_rgf:rate"}
     assert tables["degraded_l0"]["drm_rgf"]["trials_with_trigger"] == 1
     assert tables["degraded_l0"]["drm_rgf:rate"]["trigger_share_pct"] == 0.0
+    assert tables["degraded_l0"]["drm_rgf"]["other_trigger"] == 0
+    # a record measured with other thresholds is not this trigger's time, whatever it says
+    records[first_l0]["trigger_settings"] = {**now, "on_ratio": 0.1, "off_ratio": 0.07}
+    c = build_tables(plan, records, 0.3)["degraded_l0"]["drm_rgf"]
+    n = len(plan.table_v[("L0", "drm_rgf")])
+    assert c["other_trigger"] == 1 and c["trials"] == n - 1 and not c["trials_with_trigger"]

@@ -182,7 +182,7 @@ def test_path_settings_are_checked() -> None:
         small_settings("degraded.path_max_width_px=0")
     # The path trigger is the default; the original image rule stays selectable by settings.
     d = DegradedSettings()
-    assert (d.trigger, d.on_ratio, d.off_ratio, d.release_frames, d.alpha) == ("path", 0.1, 0.07, 60, 0.2)
+    assert (d.trigger, d.on_ratio, d.off_ratio, d.release_frames, d.alpha) == ("path", 0.05, 0.035, 60, 0.2)
     img = small_settings(*IMAGE).degraded
     assert (img.trigger, img.on_ratio, img.off_ratio, img.release_frames) == ("image", 0.5, 0.35, 0)
 

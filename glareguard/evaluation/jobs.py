@@ -146,6 +146,11 @@ def settings_sha256(spec: TrialSpec) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def trigger_settings(spec: TrialSpec) -> dict[str, Any]:
+    """The degraded-mode settings the spec's trial resolves to now (what ``trigger_time_s`` measures)."""
+    return fusion_settings_for(spec, trial_nav_settings(spec)).degraded.model_dump(mode="json")
+
+
 def make_engine(spec: TrialSpec, settings: FusionSettings, intr: Intrinsics) -> CostmapEngine:
     """The engine of the spec's method; ``drm_rgf:<variant>`` is drm_rgf with that update rule."""
     base, _, variant = spec.method.partition(":")

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec
+from glareguard.evaluation.jobs import ORACLE_MODEL, RELIABILITY_METHODS, TrialSpec
 from glareguard.evaluation.profiles import EvalProfile
 from glareguard.evaluation.scenes import DEGRADED_SCENES
 from glareguard.services.fusion.engine import METHODS
@@ -87,6 +87,16 @@ class EvalPlan:
     degraded: dict[tuple[str, bool], list[TrialSpec]]
     degraded_oracle: dict[tuple[str, bool], list[TrialSpec]]
     table_v_open: dict[tuple[str, str], list[TrialSpec]] = field(default_factory=dict)
+
+    def trigger_check_specs(self) -> dict[str, list[TrialSpec]]:
+        """Method -> Table V's clean L0 DRM+RGF trials: the report's check that the degraded-mode trigger
+        stays off on clean drives reads their ``trigger_time_s``, so a resume must have measured it with
+        the trigger they resolve to now."""
+        return {
+            m: specs
+            for (lv, m), specs in self.table_v.items()
+            if lv == "L0" and m.partition(":")[0] in RELIABILITY_METHODS
+        }
 
     def all_specs(self) -> list[TrialSpec]:
         """Deduplicated specs: Table V first, then the other tables; within each block interleaved by

@@ -93,7 +93,15 @@ def render(results: dict[str, Any], command: str, figures: dict[str, str]) -> st
         f"sensor {r['config']['width']}x{r['config']['height']}"
         f" ({', '.join(r['config'].get('rig', ['front']))} camera{'s' if len(r['config'].get('rig', ['front'])) > 1 else ''}); "
         f"{r['config']['workers']} worker(s); "
-        f"wall time {r['wall_s'] / 60:.1f} min; {r['config']['trials_run']} of {r['config'].get('trials_planned', r['config']['trials_run'])} planned trials run"
+        f"wall time {r['wall_s'] / 60:.1f} min"
+        + (
+            f" (this call ran {r['config']['trials_run_this_call']} trials; the others are records of earlier "
+            "runs, reused for the same model bytes and settings)"
+            if r["config"].get("trials_run_this_call") is not None
+            and r["config"]["trials_run_this_call"] < r["config"]["trials_run"]
+            else ""
+        )
+        + f"; {r['config']['trials_run']} of {r['config'].get('trials_planned', r['config']['trials_run'])} planned trials run"
         + (
             " (a deadline stopped the rest: see each table's N column)."
             if r["config"]["trials_run"] < r["config"].get("trials_planned", 0)

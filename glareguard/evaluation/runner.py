@@ -5,8 +5,10 @@ so ``workers`` = number of cores used. Records already present in ``done`` (a pr
 not re-run, except a record of a trial that runs a model file (``jobs.model_file``) whose
 ``model_sha256`` is not that file's now (a model replaced at the same path: the key holds the path,
 not the bytes), and a record whose ``settings_sha256`` is not its spec's now (``jobs.settings_sha256``:
-a library default changed under the key's overrides), or that predates either field. Those trials are
-run again and counted in one line.
+a library default changed under the key's overrides), or that predates either field. The trials named
+in ``trigger_keys`` (those whose trigger time a table reports) are also run again when their record
+measured another degraded-mode trigger than they resolve to now. Those trials are run again and
+counted in one line.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from glareguard.evaluation.jobs import TrialSpec, model_file, run_spec, settings_sha256
+from glareguard.evaluation.jobs import TrialSpec, model_file, run_spec, settings_sha256, trigger_settings
 from glareguard.services.reliability.model_file import file_sha256
 
 
@@ -80,6 +82,20 @@ def stale_settings(shas: dict[str, str], done: dict[str, dict[str, Any]]) -> lis
     return [k for k, sha in shas.items() if k in done and done[k].get("settings_sha256") != sha]
 
 
+def stale_trigger(
+    specs: Iterable[TrialSpec], trigger_keys: frozenset[str], done: dict[str, dict[str, Any]]
+) -> list[str]:
+    """Keys in ``trigger_keys`` whose ``done`` record measured another trigger (``trigger_settings``)
+    than the spec resolves to now."""
+    return [
+        s.key
+        for s in specs
+        if s.key in trigger_keys
+        and s.key in done
+        and done[s.key].get("trigger_settings") != trigger_settings(s)
+    ]
+
+
 def json_safe(obj: Any) -> Any:
     """``obj`` with NaN / inf floats as None and tuple / dict keys made JSON's (lists, str keys)."""
     if isinstance(obj, float) and (math.isnan(obj) or math.isinf(obj)):
@@ -98,6 +114,7 @@ def run_logged(
     description: str,
     deadline_unix_s: float | None = None,
     drop_keys: tuple[str, ...] = (),
+    trigger_keys: frozenset[str] = frozenset(),
 ) -> dict[str, dict[str, Any]]:
     """``run_specs`` resumable from ``log`` (JSON lines, one record per trial): records already there
     are not run again, and every new record is appended (without ``drop_keys``) as soon as it ends."""
@@ -114,7 +131,7 @@ def run_logged(
             fh.write(json.dumps(json_safe(kept)) + "\n")
             fh.flush()
 
-        return run_specs(specs, workers, done, save, description, deadline_unix_s)
+        return run_specs(specs, workers, done, save, description, deadline_unix_s, trigger_keys)
 
 
 def run_specs(
@@ -124,6 +141,7 @@ def run_specs(
     on_record: Callable[[dict[str, Any]], None] | None = None,
     description: str = "trials",
     deadline_unix_s: float | None = None,
+    trigger_keys: frozenset[str] = frozenset(),
 ) -> dict[str, dict[str, Any]]:
     """Run every spec not in ``done`` in the given order; returns all records (old and new) by key.
 
@@ -134,7 +152,13 @@ def run_specs(
     shas = model_shas(specs)
     settings = settings_shas(specs)
     records: dict[str, dict[str, Any]] = {k: v for k, v in (done or {}).items() if "error" not in v}
-    stale = list(dict.fromkeys(stale_records(shas, records) + stale_settings(settings, records)))
+    stale = list(
+        dict.fromkeys(
+            stale_records(shas, records)
+            + stale_settings(settings, records)
+            + stale_trigger(specs, trigger_keys, records)
+        )
+    )
     for key in stale:
         del records[key]
     todo = [s for s in specs if s.key not in records]

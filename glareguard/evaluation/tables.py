@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from glareguard import metrics
-from glareguard.evaluation.jobs import TrialSpec, fusion_settings_for, trial_nav_settings
+from glareguard.evaluation.jobs import TrialSpec, trigger_settings
 from glareguard.evaluation.paper import TABLE_V as PAPER_V
 from glareguard.evaluation.plan import TABLE_V_METHODS, EvalPlan
 from glareguard.navsim import metrics as nav
@@ -153,11 +153,7 @@ def build_tables(plan: EvalPlan, records: dict[str, Record], tau_r: float) -> di
 
     degraded = degraded_table(plan.degraded)
     degraded_oracle = degraded_table(plan.degraded_oracle)
-    degraded_l0 = {
-        m: l0_trigger_check(records, specs)
-        for (lv, m), specs in plan.table_v.items()
-        if lv == "L0" and m.partition(":")[0] == "drm_rgf"
-    }
+    degraded_l0 = {m: l0_trigger_check(records, specs) for m, specs in plan.trigger_check_specs().items()}
     # Table IX against every baseline (the paper pairs with TSDF only; when it never finishes, nothing pairs).
     drm_l2 = _recs(records, plan.table_v[("L2", "drm_rgf")])
     table_ix_all = {
@@ -202,8 +198,7 @@ def l0_trigger_check(records: dict[str, Record], specs: Sequence[TrialSpec]) -> 
     for spec, rec in ((s, records[s.key]) for s in specs if s.key in records):
         if "error" in rec:
             continue
-        want = fusion_settings_for(spec, trial_nav_settings(spec)).degraded.model_dump(mode="json")
-        if rec.get("trigger_settings") == want:
+        if rec.get("trigger_settings") == trigger_settings(spec):
             kept.append(rec)
         else:
             other += 1

@@ -12,8 +12,15 @@ from typing import Any
 import pytest
 
 from glareguard.evaluation import degraded_study, jobs, runner
-from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec, model_file, settings_sha256
-from glareguard.evaluation.runner import model_shas, run_specs, settings_shas, stale_records, stale_settings
+from glareguard.evaluation.jobs import ORACLE_MODEL, TrialSpec, model_file, settings_sha256, trigger_settings
+from glareguard.evaluation.runner import (
+    model_shas,
+    run_specs,
+    settings_shas,
+    stale_records,
+    stale_settings,
+    stale_trigger,
+)
 from glareguard.services.fusion.settings import FusionSettings
 from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH, file_sha256
 from tests.unit.reliability.conftest import make_model
@@ -112,3 +119,34 @@ def test_the_degraded_study_cache_keeps_what_a_resume_checks() -> None:
     kept = degraded_study.compact(rec)
     assert kept["model_sha256"] == "a" * 64 and kept["settings_sha256"] == rec["settings_sha256"]
     assert "samples" not in kept
+
+
+def test_trials_whose_trigger_time_is_reported_rerun_for_another_trigger(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # A policy-off record stays valid under a re-calibrated trigger, except where a table reports its
+    # trigger time (the L0 check): there it must have measured the trigger it resolves to now.
+    l0 = TrialSpec("L0", "validity_gating", "corridor", 0)
+    other = TrialSpec("L0", "validity_gating", "corridor", 1)
+    old = {**trigger_settings(l0), "on_ratio": 0.1, "off_ratio": 0.07}
+    done = {
+        s.key: {"key": s.key, "settings_sha256": settings_sha256(s), "trigger_settings": old}
+        for s in (l0, other)
+    }
+    assert stale_trigger([l0, other], frozenset({l0.key}), done) == [l0.key]
+    done[l0.key]["trigger_settings"] = trigger_settings(l0)
+    assert stale_trigger([l0, other], frozenset({l0.key}), done) == []
+    done[l0.key]["trigger_settings"] = old
+    out = run_specs([l0, other], 1, done, deadline_unix_s=0.0, trigger_keys=frozenset({l0.key}))
+    assert set(out) == {other.key}
+    assert "1 earlier record(s)" in capsys.readouterr().out
+
+
+def test_the_plan_names_the_trials_of_the_l0_trigger_check() -> None:
+    from glareguard.evaluation.plan import build_plan
+    from glareguard.evaluation.profiles import get_profile
+
+    plan = build_plan(get_profile("tiny"), None)
+    checked = plan.trigger_check_specs()
+    assert set(checked) == {"drm_rgf", "drm_rgf:rate"}
+    assert all(s.glare == "L0" and not s.slowdown for specs in checked.values() for s in specs)

@@ -113,7 +113,13 @@ def test_tables_and_report_from_fake_records(tmp_path):
     results = {
         "profile": "tiny",
         "model": {"path": "m.onnx", "model_id": "m", "tau_r": 0.3},
-        "config": {"width": 8, "height": 6, "workers": 1, "trials_run": len(records)},
+        "config": {
+            "width": 8,
+            "height": 6,
+            "workers": 1,
+            "trials_run": len(records),
+            "trials_run_this_call": 2,
+        },
         **tables,
         "table_x": {
             "frames": 5,
@@ -128,6 +134,7 @@ def test_tables_and_report_from_fake_records(tmp_path):
         "wall_s": 60.0,
     }
     md = render(results, "glareguard eval --profile tiny", {})
+    assert "(this call ran 2 trials; the others are records of earlier runs" in md
     for title in (
         "Table III",
         "Table IV",

@@ -36,6 +36,21 @@ from glareguard.evaluation.scenes import DEGRADED_SCENES
 from glareguard.evaluation.tables import summarize
 from glareguard.sim import SCENES
 
+
+def _path_trigger(on_ratio: str, off_ratio: str, release_frames: int) -> tuple[str, ...]:
+    """The path trigger's overrides (1.2 m x 0.6 m path, EMA alpha 0.2) with these thresholds; the
+    numbers stay strings so a name's overrides, and the cached trial keys, never change spelling."""
+    return (
+        "degraded.trigger=path",
+        "degraded.alpha=0.2",
+        f"degraded.on_ratio={on_ratio}",
+        f"degraded.off_ratio={off_ratio}",
+        "degraded.path_length_m=1.2",
+        "degraded.path_half_width_m=0.3",
+        f"degraded.release_frames={release_frames}",
+    )
+
+
 # Named triggers as fusion overrides; every degraded.* field the trigger uses is set, so a name means
 # the same whatever the library defaults are.
 TRIGGERS: dict[str, tuple[str, ...]] = {
@@ -49,36 +64,12 @@ TRIGGERS: dict[str, tuple[str, ...]] = {
         "degraded.release_frames=0",
     ),
     # Path trigger, thresholds of the first closed-loop try (flickers: a pause at every flicker).
-    "path-0.05": (
-        "degraded.trigger=path",
-        "degraded.alpha=0.2",
-        "degraded.on_ratio=0.05",
-        "degraded.off_ratio=0.035",
-        "degraded.path_length_m=1.2",
-        "degraded.path_half_width_m=0.3",
-        "degraded.release_frames=0",
-    ),
-    # Path trigger, on 0.1 with a 2 s release delay (60 camera frames): calibrated for the model
-    # shipped until 2026-12-25, silent with the table-top model.
-    "path-0.1": (
-        "degraded.trigger=path",
-        "degraded.alpha=0.2",
-        "degraded.on_ratio=0.1",
-        "degraded.off_ratio=0.07",
-        "degraded.path_length_m=1.2",
-        "degraded.path_half_width_m=0.3",
-        "degraded.release_frames=60",
-    ),
+    "path-0.05": _path_trigger("0.05", "0.035", 0),
+    # On 0.1 with a 2 s release delay (60 camera frames): calibrated for the model shipped until
+    # 2026-12-25, silent with the table-top model.
+    "path-0.1": _path_trigger("0.1", "0.07", 60),
     # The library default: the path trigger re-calibrated for the table-top model (on 0.05, 2 s release).
-    "path": (
-        "degraded.trigger=path",
-        "degraded.alpha=0.2",
-        "degraded.on_ratio=0.05",
-        "degraded.off_ratio=0.035",
-        "degraded.path_length_m=1.2",
-        "degraded.path_half_width_m=0.3",
-        "degraded.release_frames=60",
-    ),
+    "path": _path_trigger("0.05", "0.035", 60),
 }
 WIDTH, HEIGHT = 424, 240
 MIN_DISTANCE_M, MAX_DISTANCE_M = 4.0, 9.0

@@ -55,13 +55,6 @@ PROTOCOL = (
 )
 
 
-def _count_lines(path: Path) -> int:
-    if not path.exists():
-        return 0
-    with path.open("rb") as fh:
-        return sum(1 for line in fh if line.strip())
-
-
 def resolve_model(model: Path | None) -> Path:
     """The ONNX model to evaluate: the given path, or the shipped ``glareguard/models/drm_net.onnx``."""
     from glareguard.services.reliability.model_file import DEFAULT_MODEL_PATH
@@ -115,12 +108,18 @@ def run_evaluation(
     )
     specs = plan.all_specs()
     log = out_dir / "records.jsonl"
-    before = _count_lines(log)
     trigger_keys = frozenset(s.key for g in plan.trigger_check_specs().values() for s in g)
+    ran: list[str] = []  # keys of the trials this call ran (the log is gigabytes: not re-read to count)
     records = run_logged(
-        specs, profile.workers, log, f"eval {profile.name}", deadline_unix_s, (), trigger_keys
+        specs,
+        profile.workers,
+        log,
+        f"eval {profile.name}",
+        deadline_unix_s,
+        (),
+        trigger_keys,
+        lambda rec: ran.append(rec["key"]),
     )
-    run_now = _count_lines(log) - before
     tables = build_tables(plan, records, est.tau_r)
     runtime = measure_runtime(str(model_path), profile.runtime_frames)
     results: dict[str, Any] = {
@@ -130,7 +129,7 @@ def run_evaluation(
             **profile.model_dump(),
             "trials_planned": len(specs),
             "trials_run": sum(s.key in records and "error" not in records[s.key] for s in specs),
-            "trials_run_this_call": run_now,  # the rest were reused from records.jsonl
+            "trials_run_this_call": len(ran),  # the rest were reused from records.jsonl
             "deadline_unix_s": deadline_unix_s,
             "rig": [c.id for c in trial_rig(profile.cameras)],
         },

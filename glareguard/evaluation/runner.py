@@ -115,9 +115,11 @@ def run_logged(
     deadline_unix_s: float | None = None,
     drop_keys: tuple[str, ...] = (),
     trigger_keys: frozenset[str] = frozenset(),
+    on_record: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """``run_specs`` resumable from ``log`` (JSON lines, one record per trial): records already there
-    are not run again, and every new record is appended (without ``drop_keys``) as soon as it ends."""
+    are not run again, and every new record is appended (without ``drop_keys``) as soon as it ends,
+    then handed to ``on_record``."""
     done: dict[str, dict[str, Any]] = {}
     if log.exists():
         for line in log.read_text(encoding="utf-8").splitlines():
@@ -130,6 +132,8 @@ def run_logged(
             kept = {k: v for k, v in rec.items() if k not in drop_keys}
             fh.write(json.dumps(json_safe(kept)) + "\n")
             fh.flush()
+            if on_record is not None:
+                on_record(rec)
 
         return run_specs(specs, workers, done, save, description, deadline_unix_s, trigger_keys)
 

@@ -150,3 +150,17 @@ def test_the_plan_names_the_trials_of_the_l0_trigger_check() -> None:
     checked = plan.trigger_check_specs()
     assert set(checked) == {"drm_rgf", "drm_rgf:rate"}
     assert all(s.glare == "L0" and not s.slowdown for specs in checked.values() for s in specs)
+
+
+def test_run_logged_hands_on_only_the_records_it_ran(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # what the report's "this call ran N trials" counts: new records, not the ones reused from the log
+    monkeypatch.setattr(runner, "run_spec", lambda spec: {"key": spec.key, "FOR": 0.0})
+    a = TrialSpec("L0", "validity_gating", "corridor", 0)
+    b = TrialSpec("L0", "validity_gating", "corridor", 1)
+    log = tmp_path / "records.jsonl"
+    first: list[str] = []
+    runner.run_logged([a], 1, log, "t", on_record=lambda rec: first.append(rec["key"]))
+    again: list[str] = []
+    out = runner.run_logged([a, b], 1, log, "t", on_record=lambda rec: again.append(rec["key"]))
+    assert first == [a.key] and again == [b.key] and set(out) == {a.key, b.key}
+    assert len(log.read_text().splitlines()) == 2

@@ -151,6 +151,11 @@ def trigger_settings(spec: TrialSpec) -> dict[str, Any]:
     return fusion_settings_for(spec, trial_nav_settings(spec)).degraded.model_dump(mode="json")
 
 
+def measured_current_trigger(spec: TrialSpec, rec: dict[str, Any]) -> bool:
+    """Whether the record's ``trigger_time_s`` was measured with the trigger the spec resolves to now."""
+    return bool(rec.get("trigger_settings") == trigger_settings(spec))
+
+
 def make_engine(spec: TrialSpec, settings: FusionSettings, intr: Intrinsics) -> CostmapEngine:
     """The engine of the spec's method; ``drm_rgf:<variant>`` is drm_rgf with that update rule."""
     base, _, variant = spec.method.partition(":")

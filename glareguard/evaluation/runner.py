@@ -32,7 +32,13 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from glareguard.evaluation.jobs import TrialSpec, model_file, run_spec, settings_sha256, trigger_settings
+from glareguard.evaluation.jobs import (
+    TrialSpec,
+    measured_current_trigger,
+    model_file,
+    run_spec,
+    settings_sha256,
+)
 from glareguard.services.reliability.model_file import file_sha256
 
 
@@ -90,9 +96,7 @@ def stale_trigger(
     return [
         s.key
         for s in specs
-        if s.key in trigger_keys
-        and s.key in done
-        and done[s.key].get("trigger_settings") != trigger_settings(s)
+        if s.key in trigger_keys and s.key in done and not measured_current_trigger(s, done[s.key])
     ]
 
 

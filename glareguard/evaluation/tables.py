@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from glareguard import metrics
-from glareguard.evaluation.jobs import TrialSpec, trigger_settings
+from glareguard.evaluation.jobs import TrialSpec, measured_current_trigger
 from glareguard.evaluation.paper import TABLE_V as PAPER_V
 from glareguard.evaluation.plan import TABLE_V_METHODS, EvalPlan
 from glareguard.navsim import metrics as nav
@@ -198,7 +198,7 @@ def l0_trigger_check(records: dict[str, Record], specs: Sequence[TrialSpec]) -> 
     for spec, rec in ((s, records[s.key]) for s in specs if s.key in records):
         if "error" in rec:
             continue
-        if rec.get("trigger_settings") == trigger_settings(spec):
+        if measured_current_trigger(spec, rec):
             kept.append(rec)
         else:
             other += 1

@@ -87,12 +87,8 @@ def signals(d, r, T, intr, state, origin, res, pose, prob, gt):
             inc = band & (ax >= 0.0) & (ax <= L) & (np.abs(lat) <= hw)
             g = inc & low_r
             a = inc & ~low_r
-            gc = np.unique(
-                np.floor(wy[g] / res).astype(np.int64) * 100003 + np.floor(wx[g] / res).astype(np.int64)
-            )
-            ac = np.unique(
-                np.floor(wy[a] / res).astype(np.int64) * 100003 + np.floor(wx[a] / res).astype(np.int64)
-            )
+            gc = np.unique(_cells(wx, wy, g, res))
+            ac = np.unique(_cells(wx, wy, a, res))
             only = np.setdiff1d(gc, ac)
             out[f"pg_{L}_{hw}_px"] = int(g.sum())
             out[f"pa_{L}_{hw}_px"] = int(a.sum())
